@@ -1,0 +1,111 @@
+"""The registry that plugins fill: method and dataset names -> factories and config models."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+from locbench.config import StrictModel, build_config
+from locbench.errors import PluginError, UnknownNameError
+from locbench.protocols import Localizer
+from locbench.types import Dataset
+
+
+@dataclass(frozen=True)
+class DatasetOptions:
+    """What a dataset factory is given. `path` is set for loaders (`KIND:PATH`); `size` picks a
+    simulated world's size; `cache_dir` overrides where generated data lives; `params` carries
+    loader-specific options (from the run config's `dataset_options`)."""
+
+    path: Path | None = None
+    size: Literal["quick", "default"] = "default"
+    seed: int = 0
+    cache_dir: Path | None = None
+    progress: bool = True
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LocalizerSpec:
+    name: str
+    factory: Callable[[Any], Localizer]
+    config_model: type[StrictModel]
+    description: str
+    plugin: str
+    sequential: bool | None = None  # None: ask the instance
+
+    def make_config(self, values: dict[str, Any] | None = None, *, where: str | None = None) -> StrictModel:
+        return build_config(self.config_model, values, where=where or f"config of method {self.name!r}")
+
+    def create(self, config: StrictModel | dict[str, Any] | None = None) -> Localizer:
+        if not isinstance(config, StrictModel):
+            config = self.make_config(config)
+        return self.factory(config)
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    name: str
+    factory: Callable[[DatasetOptions], Dataset]
+    description: str
+    plugin: str
+    takes_path: bool
+
+
+class Registry:
+    """Name -> spec maps for localizers and datasets. `current_plugin` is set by the plugin manager
+    while a plugin's hook runs, so a duplicate name can be blamed on both plugins."""
+
+    def __init__(self) -> None:
+        self.localizers: dict[str, LocalizerSpec] = {}
+        self.datasets: dict[str, DatasetSpec] = {}
+        self.current_plugin: str = "(direct)"
+
+    def add_localizer(self, name: str, factory: Callable[[Any], Localizer],
+                      config_model: type[StrictModel], *, description: str = "",
+                      sequential: bool | None = None) -> None:
+        self._check_name(name, self.localizers, "method")
+        if not (isinstance(config_model, type) and issubclass(config_model, StrictModel)):
+            raise PluginError(f"plugin {self.current_plugin!r}: config model of {name!r} must be a "
+                              "locbench.config.StrictModel subclass")
+        self.localizers[name] = LocalizerSpec(name, factory, config_model, description,
+                                              self.current_plugin, sequential)
+
+    def add_dataset(self, name: str, factory: Callable[[DatasetOptions], Dataset], *,
+                    description: str = "", takes_path: bool = False) -> None:
+        self._check_name(name, self.datasets, "dataset")
+        self.datasets[name] = DatasetSpec(name, factory, description, self.current_plugin, takes_path)
+
+    def _check_name(self, name: str, table: dict, kind: str) -> None:
+        if not name or ":" in name or "," in name or name != name.strip():
+            raise PluginError(f"plugin {self.current_plugin!r}: invalid {kind} name {name!r}")
+        if name in table:
+            raise PluginError(f"{kind} {name!r} is registered by two plugins: "
+                              f"{table[name].plugin!r} and {self.current_plugin!r}")
+
+    def localizer(self, name: str) -> LocalizerSpec:
+        try:
+            return self.localizers[name]
+        except KeyError:
+            raise UnknownNameError("method", name, list(self.localizers)) from None
+
+    def dataset(self, name: str) -> DatasetSpec:
+        try:
+            return self.datasets[name]
+        except KeyError:
+            raise UnknownNameError("dataset", name, list(self.datasets)) from None
+
+    def open_dataset(self, selector: str, options: DatasetOptions | None = None) -> Dataset:
+        """Open `NAME` (built-in) or `KIND:PATH` (loader)."""
+        options = options or DatasetOptions()
+        kind, sep, path = selector.partition(":")
+        spec = self.dataset(kind)
+        if spec.takes_path and not sep:
+            raise PluginError(f"dataset {kind!r} is a loader: give it a path, as {kind}:PATH")
+        if sep and not spec.takes_path:
+            raise PluginError(f"dataset {kind!r} takes no path (got {selector!r})")
+        if sep:
+            options = DatasetOptions(Path(path).expanduser(), options.size, options.seed,
+                                     options.cache_dir, options.progress, options.params)
+        return spec.factory(options)

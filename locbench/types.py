@@ -1,0 +1,394 @@
+"""Core value types: SE(3) poses, point clouds, frames, sequences and datasets (numpy only).
+
+Conventions (kept stable across the project):
+- A `Pose` is T_world_sensor: a 4x4 float64 matrix mapping sensor-frame points into the world.
+- Quaternions are w-first (w, x, y, z) on the w >= 0 hemisphere.
+- log q = arccos(w) * v / ||v|| (zero when v = 0); its norm is half the rotation angle.
+- Points are float32 arrays of shape (N, 3) or (N, 4) (x, y, z[, intensity]) in metres, sensor frame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from typing import Callable, Iterator, Literal, Mapping
+
+import numpy as np
+
+from locbench.errors import DatasetError, InvalidInputError, PoseError
+
+ORTHONORMAL_TOLERANCE = 1e-4  # max |R^T R - I| accepted; pose files carry about 6-9 digits
+
+
+def _as_matrix(matrix: np.ndarray) -> np.ndarray:
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.shape == (3, 4):
+        m = np.vstack([m, [0.0, 0.0, 0.0, 1.0]])
+    if m.shape != (4, 4):
+        raise PoseError(f"a pose must be a 4x4 (or 3x4) matrix, got shape {m.shape}")
+    return m
+
+
+def rotation_problem(rotation: np.ndarray, tolerance: float = ORTHONORMAL_TOLERANCE) -> str | None:
+    """Say what is wrong with a 3x3 rotation matrix, or None when it is a proper rotation."""
+    r = np.asarray(rotation, dtype=np.float64)
+    if r.shape != (3, 3):
+        return f"rotation must be 3x3, got {r.shape}"
+    if not np.all(np.isfinite(r)):
+        return "rotation has non-finite entries"
+    deviation = float(np.max(np.abs(r.T @ r - np.eye(3))))
+    if deviation > tolerance:
+        return f"rotation is not orthonormal (max |R^T R - I| = {deviation:.2e} > {tolerance:.0e})"
+    if np.linalg.det(r) < 0:
+        return "rotation is a reflection (det R < 0)"
+    return None
+
+
+def pose_problem(matrix: np.ndarray, tolerance: float = ORTHONORMAL_TOLERANCE) -> str | None:
+    """Say what is wrong with a 4x4 pose matrix, or None when it is a valid SE(3) transform."""
+    m = np.asarray(matrix, dtype=np.float64)
+    if m.shape != (4, 4):
+        return f"pose must be 4x4, got {m.shape}"
+    if not np.all(np.isfinite(m)):
+        return "pose has non-finite entries"
+    if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
+        return f"pose's last row is {m[3].tolist()}, not [0, 0, 0, 1]"
+    return rotation_problem(m[:3, :3], tolerance)
+
+
+def quaternion_to_rotation(q_wxyz: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3x3) of a quaternion (w, x, y, z); the quaternion is normalised first."""
+    q = np.asarray(q_wxyz, dtype=np.float64)
+    norm = np.linalg.norm(q)
+    if q.shape != (4,) or not np.isfinite(norm) or norm < 1e-12:
+        raise PoseError(f"a quaternion must be 4 finite numbers with non-zero norm, got {q.tolist()}")
+    w, x, y, z = q / norm
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) with w >= 0 of a 3x3 rotation matrix (Shepperd's method)."""
+    r = np.asarray(rotation, dtype=np.float64)
+    trace = np.trace(r)
+    # Pick the largest of w, x, y, z to divide by, for numerical stability.
+    candidates = [trace, r[0, 0], r[1, 1], r[2, 2]]
+    k = int(np.argmax(candidates))
+    if k == 0:
+        s = np.sqrt(max(trace + 1.0, 0.0)) * 2
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif k == 1:
+        s = np.sqrt(max(1.0 + r[0, 0] - r[1, 1] - r[2, 2], 0.0)) * 2
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif k == 2:
+        s = np.sqrt(max(1.0 + r[1, 1] - r[0, 0] - r[2, 2], 0.0)) * 2
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = np.sqrt(max(1.0 + r[2, 2] - r[0, 0] - r[1, 1], 0.0)) * 2
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def quaternion_log(q_wxyz: np.ndarray) -> np.ndarray:
+    """log q = arccos(w) * v / ||v|| of a unit quaternion, after moving it to w >= 0; shape (3,)."""
+    q = np.asarray(q_wxyz, dtype=np.float64)
+    q = q / np.linalg.norm(q)
+    if q[0] < 0:
+        q = -q
+    v = q[1:]
+    v_norm = np.linalg.norm(v)
+    if v_norm < 1e-12:
+        return np.zeros(3)
+    return np.arccos(np.clip(q[0], -1.0, 1.0)) * v / v_norm
+
+
+def quaternion_exp(log_q: np.ndarray) -> np.ndarray:
+    """Inverse of `quaternion_log`: exp(u) = (cos ||u||, sin ||u|| * u / ||u||); safe at u = 0."""
+    u = np.asarray(log_q, dtype=np.float64)
+    if u.shape != (3,) or not np.all(np.isfinite(u)):
+        raise PoseError(f"a log-quaternion must be 3 finite numbers, got {u.tolist()}")
+    angle = np.linalg.norm(u)
+    if angle < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    q = np.concatenate([[np.cos(angle)], np.sin(angle) * u / angle])
+    return q if q[0] >= 0 else -q
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """A rigid transform in SE(3), stored as a 4x4 float64 matrix (T_world_sensor by convention)."""
+
+    matrix: np.ndarray
+
+    def __post_init__(self) -> None:
+        m = _as_matrix(self.matrix).copy()
+        m.setflags(write=False)
+        object.__setattr__(self, "matrix", m)
+
+    # -- construction -------------------------------------------------------------------------
+    @classmethod
+    def identity(cls) -> Pose:
+        return cls(np.eye(4))
+
+    @classmethod
+    def from_matrix(cls, matrix: np.ndarray, *, validate: bool = True,
+                    tolerance: float = ORTHONORMAL_TOLERANCE) -> Pose:
+        """From a 4x4 or 3x4 matrix; raises PoseError unless it is a valid SE(3) transform."""
+        m = _as_matrix(matrix)
+        if validate:
+            problem = pose_problem(m, tolerance)
+            if problem:
+                raise PoseError(problem)
+        return cls(m)
+
+    @classmethod
+    def from_rotation_translation(cls, rotation: np.ndarray, translation: np.ndarray) -> Pose:
+        m = np.eye(4)
+        m[:3, :3] = rotation
+        m[:3, 3] = np.asarray(translation, dtype=np.float64).reshape(3)
+        return cls.from_matrix(m)
+
+    @classmethod
+    def from_quaternion(cls, q_wxyz: np.ndarray, translation: np.ndarray) -> Pose:
+        return cls.from_rotation_translation(quaternion_to_rotation(q_wxyz), translation)
+
+    @classmethod
+    def from_log_quaternion(cls, log_q: np.ndarray, translation: np.ndarray) -> Pose:
+        return cls.from_quaternion(quaternion_exp(log_q), translation)
+
+    # -- views --------------------------------------------------------------------------------
+    @property
+    def rotation(self) -> np.ndarray:
+        return self.matrix[:3, :3].copy()
+
+    @property
+    def translation(self) -> np.ndarray:
+        return self.matrix[:3, 3].copy()
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """(w, x, y, z) with w >= 0."""
+        return rotation_to_quaternion(self.matrix[:3, :3])
+
+    @property
+    def log_quaternion(self) -> np.ndarray:
+        return quaternion_log(self.quaternion)
+
+    # -- algebra ------------------------------------------------------------------------------
+    def compose(self, other: Pose) -> Pose:
+        """self * other (apply `other` first, then `self`)."""
+        return Pose(self.matrix @ other.matrix)
+
+    def __matmul__(self, other: Pose) -> Pose:
+        return self.compose(other)
+
+    def inverse(self) -> Pose:
+        r = self.matrix[:3, :3]
+        m = np.eye(4)
+        m[:3, :3] = r.T
+        m[:3, 3] = -r.T @ self.matrix[:3, 3]
+        return Pose(m)
+
+    def transform_points(self, points: np.ndarray) -> np.ndarray:
+        """Map (N, 3) points from this pose's source frame into its target frame."""
+        p = np.asarray(points)[:, :3]
+        return p @ self.matrix[:3, :3].T + self.matrix[:3, 3]
+
+    def problem(self) -> str | None:
+        return pose_problem(self.matrix)
+
+    def __repr__(self) -> str:
+        t = np.round(self.translation, 3).tolist()
+        return f"Pose(t={t}, q={np.round(self.quaternion, 4).tolist()})"
+
+
+def validate_points(points: np.ndarray, *, source: str = "point cloud",
+                    max_abs_coordinate: float = 1e5) -> np.ndarray:
+    """Return points as C-contiguous float32 (N, 3|4), or raise InvalidInputError saying why.
+
+    max_abs_coordinate (m) rejects absurd values such as 1e12 m that come from corrupt files.
+    """
+    if not isinstance(points, np.ndarray):
+        raise InvalidInputError(f"{source}: points must be a numpy array, got {type(points).__name__}")
+    if points.ndim != 2 or points.shape[1] not in (3, 4):
+        raise InvalidInputError(f"{source}: points must have shape (N, 3) or (N, 4), got {points.shape}")
+    if not (np.issubdtype(points.dtype, np.floating) or np.issubdtype(points.dtype, np.integer)):
+        raise InvalidInputError(f"{source}: points must be numeric, got dtype {points.dtype}")
+    if points.shape[0] == 0:
+        raise InvalidInputError(f"{source}: the scan is empty (0 points)")
+    xyz = points[:, :3]
+    finite = np.isfinite(xyz)
+    if not finite.all():
+        bad = int((~finite.all(axis=1)).sum())
+        raise InvalidInputError(f"{source}: {bad} of {len(points)} points have NaN or inf coordinates")
+    peak = float(np.max(np.abs(xyz)))
+    if peak > max_abs_coordinate:
+        raise InvalidInputError(
+            f"{source}: absurd coordinate {peak:.3g} m (limit {max_abs_coordinate:.0g} m); "
+            "is the file corrupt or in the wrong units?")
+    return np.ascontiguousarray(points, dtype=np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class PointCloud:
+    """One LiDAR scan as a localizer sees it: points (N, 3|4) float32 in the sensor frame, metres,
+    and the scan's timestamp in seconds. It never carries the ground-truth pose."""
+
+    points: np.ndarray
+    timestamp: float = 0.0
+
+    @property
+    def xyz(self) -> np.ndarray:
+        return self.points[:, :3]
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """A scan of a sequence with its ground truth: `pose` is T_world_sensor (None when unknown)."""
+
+    points: np.ndarray
+    timestamp: float
+    pose: Pose | None
+    index: int
+    source: str = ""
+
+    @property
+    def cloud(self) -> PointCloud:
+        return PointCloud(self.points, self.timestamp)
+
+
+Environment = Literal["outdoor", "indoor"]
+
+
+@dataclass
+class Sequence:
+    """An ordered run of scans with lazily loaded frames.
+
+    `poses` (M, 4, 4) holds ground-truth T_world_sensor per frame and `timestamps` (M,) seconds;
+    both are small and loaded eagerly. Points are read only when a frame is indexed.
+    """
+
+    name: str
+    poses: np.ndarray | None
+    timestamps: np.ndarray
+    load_points: Callable[[int], np.ndarray]
+    metadata: dict = field(default_factory=dict)
+    sources: list[str] | None = None  # per-frame file path (for messages), when there is one
+    indices: np.ndarray | None = None  # frame subset of a parent sequence (views)
+
+    def __post_init__(self) -> None:
+        self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
+        if self.poses is not None:
+            self.poses = np.asarray(self.poses, dtype=np.float64)
+            if self.poses.shape[1:] != (4, 4) or len(self.poses) != len(self.timestamps):
+                raise DatasetError(
+                    f"sequence {self.name!r}: {len(self.poses)} poses for {len(self.timestamps)} scans")
+        if self.indices is None:
+            self.indices = np.arange(len(self.timestamps))
+
+    def __len__(self) -> int:
+        return int(len(self.indices))
+
+    def source(self, i: int) -> str:
+        j = int(self.indices[i])
+        if self.sources is not None:
+            return self.sources[j]
+        return f"sequence {self.name!r}"
+
+    def __getitem__(self, i: int) -> Frame:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"sequence {self.name!r} has {len(self)} frames, asked for {i}")
+        i = i % len(self)
+        j = int(self.indices[i])
+        raw = self.load_points(j)
+        points = validate_points(raw, source=f"{self.source(i)} (sequence {self.name!r}, frame {j})")
+        pose = Pose(self.poses[j]) if self.poses is not None else None
+        return Frame(points, float(self.timestamps[j]), pose, j, self.source(i))
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    def frame_poses(self) -> np.ndarray:
+        """Ground-truth poses of this sequence's frames (K, 4, 4); raises when there are none."""
+        if self.poses is None:
+            raise DatasetError(f"sequence {self.name!r} has no ground-truth poses")
+        return self.poses[self.indices]
+
+    @property
+    def frame_timestamps(self) -> np.ndarray:
+        return self.timestamps[self.indices]
+
+    @property
+    def environment(self) -> Environment:
+        return self.metadata.get("environment", "outdoor")
+
+    def subset(self, indices: np.ndarray, name: str | None = None) -> Sequence:
+        """A view on some of this sequence's frames (loaded lazily as well)."""
+        return Sequence(name or self.name, self.poses, self.timestamps, self.load_points,
+                        dict(self.metadata), self.sources, self.indices[np.asarray(indices, dtype=int)])
+
+    def fingerprint(self) -> str:
+        """Content hash of names, frame selection, timestamps and poses (not the points: cheap)."""
+        h = hashlib.sha256(self.name.encode())
+        h.update(np.ascontiguousarray(self.indices).tobytes())
+        h.update(np.ascontiguousarray(self.frame_timestamps).tobytes())
+        if self.poses is not None:
+            h.update(np.ascontiguousarray(np.round(self.frame_poses, 9)).tobytes())
+        h.update(repr(sorted((k, str(v)) for k, v in self.metadata.items())).encode())
+        return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Splits:
+    """Sequence names of each role: map (training), validation, query (test)."""
+
+    map: tuple[str, ...]
+    validation: tuple[str, ...] = ()
+    query: tuple[str, ...] = ()
+
+
+@dataclass
+class Dataset:
+    """Named sequences with splits. `metadata` holds e.g. environment ('outdoor'/'indoor'),
+    sensor, generator parameters; `recall_radius_m` scales place-recognition thresholds."""
+
+    name: str
+    sequences: Mapping[str, Sequence]
+    splits: Splits
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for role in ("map", "validation", "query"):
+            for seq_name in getattr(self.splits, role):
+                if seq_name not in self.sequences:
+                    raise DatasetError(
+                        f"dataset {self.name!r}: {role} split names unknown sequence {seq_name!r}; "
+                        f"sequences: {', '.join(sorted(self.sequences))}")
+        if not self.splits.map:
+            raise DatasetError(f"dataset {self.name!r}: the map split is empty")
+
+    def split(self, role: Literal["map", "validation", "query"]) -> list[Sequence]:
+        return [self.sequences[n] for n in getattr(self.splits, role)]
+
+    @property
+    def environment(self) -> Environment:
+        return self.metadata.get("environment", "outdoor")
+
+    def fingerprint(self, roles: tuple[str, ...] = ("map", "validation")) -> str:
+        """Hash of the sequences in the given roles (what a fit depends on)."""
+        h = hashlib.sha256(self.name.encode())
+        for role in roles:
+            h.update(role.encode())
+            for seq in self.split(role):  # type: ignore[arg-type]
+                h.update(seq.fingerprint().encode())
+        return h.hexdigest()[:16]
