@@ -33,7 +33,8 @@ class LocalizerSpec:
     config_model: type[StrictModel]
     description: str
     plugin: str
-    sequential: bool | None = None  # None: ask the instance
+    sequential: bool | None = None  # None: ask the class
+    code_packages: tuple[str, ...] = ()  # extra packages whose source keys the fit cache
 
     def make_config(self, values: dict[str, Any] | None = None, *, where: str | None = None) -> StrictModel:
         return build_config(self.config_model, values, where=where or f"config of method {self.name!r}")
@@ -64,13 +65,13 @@ class Registry:
 
     def add_localizer(self, name: str, factory: Callable[[Any], Localizer],
                       config_model: type[StrictModel], *, description: str = "",
-                      sequential: bool | None = None) -> None:
+                      sequential: bool | None = None, code_packages: tuple[str, ...] = ()) -> None:
         self._check_name(name, self.localizers, "method")
         if not (isinstance(config_model, type) and issubclass(config_model, StrictModel)):
             raise PluginError(f"plugin {self.current_plugin!r}: config model of {name!r} must be a "
                               "locbench.config.StrictModel subclass")
         self.localizers[name] = LocalizerSpec(name, factory, config_model, description,
-                                              self.current_plugin, sequential)
+                                              self.current_plugin, sequential, tuple(code_packages))
 
     def add_dataset(self, name: str, factory: Callable[[DatasetOptions], Dataset], *,
                     description: str = "", takes_path: bool = False) -> None:

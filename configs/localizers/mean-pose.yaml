@@ -1,0 +1,2 @@
+# mean-pose: always answers the mean pose of the map frames. It has no parameters.
+{}

@@ -1,0 +1,314 @@
+"""The run folder: per-frame records, pose files, results.json (the source of truth).
+
+Layout of a run folder DIR:
+    config.yaml                       the resolved run config
+    manifest.json                     versions, git SHA, seeds, CPU, threads, calibration
+    results.json                      schema_version 1 (docs/results-schema.md)
+    methods/<method>.json             fit record of each method (status, storage, fit time, memory)
+    frames/<method>/<seq>.csv         one row per query frame
+    frames/<method>/<seq>.candidates.npz   retrieved map positions per frame (retrieval methods)
+    poses/<method>/<seq>.kitti.txt|.tum.txt   estimated poses (evo reads both)
+    poses/groundtruth/<seq>.kitti.txt|.tum.txt
+Every file is written to a temporary name and renamed, so an interrupted run never leaves a
+half-written file; results.json is rebuilt from the per-(method, sequence) files, so a resumed
+run produces the same results as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from locbench.errors import ResultsError
+from locbench.types import rotation_to_quaternion
+
+SCHEMA_VERSION = 1
+FRAME_COLUMNS = ("frame", "timestamp", "status", "reason", "latency_ms", "translation_error_m",
+                 "rotation_error_deg", "tx", "ty", "tz", "qw", "qx", "qy", "qz",
+                 "gt_tx", "gt_ty", "gt_tz", "gt_qw", "gt_qx", "gt_qy", "gt_qz")
+
+
+def safe_name(name: str) -> str:
+    """File-name form of a method or sequence name ('/' becomes '__')."""
+    out = name.replace("/", "__").replace("\\", "__")
+    if out in ("", ".", "..") or out.startswith("."):
+        out = "_" + out
+    return out
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write text to path via a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _finite_or_none(obj: Any) -> Any:
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def write_json(path: Path, data: Any) -> None:
+    atomic_write_text(path, json.dumps(_finite_or_none(data), indent=2, default=_json_default) + "\n")
+
+
+def read_json(path: Path) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ResultsError(f"{path}: file not found") from None
+    except json.JSONDecodeError as exc:
+        raise ResultsError(f"{path}: not valid JSON ({exc})") from None
+
+
+@dataclass
+class FrameRecord:
+    """One localized (or failed) query frame. est/gt are 4x4 T_world_sensor or None."""
+
+    frame: int
+    timestamp: float
+    status: str  # "ok" or "failed"
+    reason: str
+    latency_ms: float
+    est: np.ndarray | None
+    gt: np.ndarray | None
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+    candidates: np.ndarray | None = None  # (K, 3) retrieved map positions, best first
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _pose_columns(m: np.ndarray | None) -> list[str]:
+    if m is None:
+        return [""] * 7
+    q = rotation_to_quaternion(m[:3, :3])
+    return [repr(float(v)) for v in (*m[:3, 3], *q)]
+
+
+def _columns_pose(values: list[str]) -> np.ndarray | None:
+    if not values[0]:
+        return None
+    from locbench.types import quaternion_to_rotation
+
+    t = np.array([float(v) for v in values[:3]])
+    q = np.array([float(v) for v in values[3:7]])
+    m = np.eye(4)
+    m[:3, :3] = quaternion_to_rotation(q)
+    m[:3, 3] = t
+    return m
+
+
+class RunFolder:
+    """Reads and writes one run folder (see the module docstring for the layout)."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+
+    # -- paths --------------------------------------------------------------------------------
+    @property
+    def results_path(self) -> Path:
+        return self.root / "results.json"
+
+    def frames_path(self, method: str, sequence: str) -> Path:
+        return self.root / "frames" / safe_name(method) / f"{safe_name(sequence)}.csv"
+
+    def candidates_path(self, method: str, sequence: str) -> Path:
+        return self.root / "frames" / safe_name(method) / f"{safe_name(sequence)}.candidates.npz"
+
+    def method_path(self, method: str) -> Path:
+        return self.root / "methods" / f"{safe_name(method)}.json"
+
+    def poses_path(self, method: str, sequence: str, fmt: str) -> Path:
+        return self.root / "poses" / safe_name(method) / f"{safe_name(sequence)}.{fmt}.txt"
+
+    # -- per (method, sequence) ---------------------------------------------------------------
+    def write_sequence(self, method: str, sequence: str, records: list[FrameRecord],
+                       extra_poses: dict[str, np.ndarray] | None = None) -> None:
+        """Write the frames CSV, candidates and pose files of one (method, sequence); the CSV last,
+        since its presence marks the pair as done."""
+        diag_keys = sorted({k for r in records for k in r.diagnostics})
+        if any(r.candidates is not None for r in records):
+            arrays = {f"f{i}": (r.candidates if r.candidates is not None else np.zeros((0, 3)))
+                      for i, r in enumerate(records)}
+            arrays["present"] = np.array([r.candidates is not None for r in records])
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **arrays)
+            atomic_write_bytes(self.candidates_path(method, sequence), buf.getvalue())
+        est = [r.est for r in records]
+        self._write_poses(method, sequence, [r.timestamp for r in records], est)
+        for label, poses in (extra_poses or {}).items():
+            self._write_poses(f"{method}", f"{sequence}.{label}", [r.timestamp for r in records],
+                              list(np.asarray(poses)))
+        gt = [r.gt for r in records]
+        if all(g is not None for g in gt):
+            self._write_poses("groundtruth", sequence, [r.timestamp for r in records], gt)
+        out = io.StringIO()
+        writer = csv.writer(out)
+        writer.writerow([*FRAME_COLUMNS, *diag_keys])
+        for r in records:
+            t_err = r_err = ""
+            if r.ok and r.est is not None and r.gt is not None:
+                from locbench.metrics import rotation_errors_deg, translation_errors
+
+                t_err = repr(float(translation_errors(r.est, r.gt)[0]))
+                r_err = repr(float(rotation_errors_deg(r.est, r.gt)[0]))
+            writer.writerow([r.frame, repr(float(r.timestamp)), r.status, r.reason,
+                             repr(float(r.latency_ms)), t_err, r_err,
+                             *_pose_columns(r.est if r.ok else None), *_pose_columns(r.gt),
+                             *[r.diagnostics.get(k, "") for k in diag_keys]])
+        atomic_write_text(self.frames_path(method, sequence), out.getvalue())
+
+    def _write_poses(self, method: str, sequence: str, timestamps: list[float],
+                     poses: list[np.ndarray | None]) -> None:
+        kitti, tum = io.StringIO(), io.StringIO()
+        for t, m in zip(timestamps, poses):
+            if m is None:
+                continue  # failed frames have no estimate; the CSV records them
+            kitti.write(" ".join(f"{v:.9e}" for v in np.asarray(m)[:3, :4].reshape(-1)) + "\n")
+            q = rotation_to_quaternion(np.asarray(m)[:3, :3])
+            x, y, z = np.asarray(m)[:3, 3]
+            tum.write(f"{t:.9f} {x:.9f} {y:.9f} {z:.9f} {q[1]:.9f} {q[2]:.9f} {q[3]:.9f} {q[0]:.9f}\n")
+        atomic_write_text(self.poses_path(method, sequence, "kitti"), kitti.getvalue())
+        atomic_write_text(self.poses_path(method, sequence, "tum"), tum.getvalue())
+
+    def has_sequence(self, method: str, sequence: str) -> bool:
+        return self.frames_path(method, sequence).is_file()
+
+    def read_sequence(self, method: str, sequence: str) -> list[FrameRecord]:
+        path = self.frames_path(method, sequence)
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise ResultsError(f"{path}: no frames recorded for {method!r} on {sequence!r}") from None
+        rows = list(csv.reader(io.StringIO(text)))
+        if not rows or tuple(rows[0][:len(FRAME_COLUMNS)]) != FRAME_COLUMNS:
+            raise ResultsError(f"{path}: not a locbench frames CSV (unexpected header)")
+        header = rows[0]
+        diag_keys = header[len(FRAME_COLUMNS):]
+        candidates: dict[int, np.ndarray] = {}
+        cpath = self.candidates_path(method, sequence)
+        if cpath.is_file():
+            with np.load(cpath) as data:
+                present = data["present"]
+                for i in range(len(present)):
+                    if present[i]:
+                        candidates[i] = data[f"f{i}"]
+        records = []
+        for i, row in enumerate(rows[1:]):
+            if len(row) != len(header):
+                raise ResultsError(f"{path}: line {i + 2} has {len(row)} fields, expected {len(header)}")
+            diagnostics = {k: v for k, v in zip(diag_keys, row[len(FRAME_COLUMNS):]) if v != ""}
+            records.append(FrameRecord(
+                frame=int(row[0]), timestamp=float(row[1]), status=row[2], reason=row[3],
+                latency_ms=float(row[4]), est=_columns_pose(row[7:14]), gt=_columns_pose(row[14:21]),
+                diagnostics=diagnostics, candidates=candidates.get(i)))
+        return records
+
+    # -- per method ---------------------------------------------------------------------------
+    def write_method(self, method: str, record: dict) -> None:
+        write_json(self.method_path(method), record)
+
+    def read_method(self, method: str) -> dict | None:
+        path = self.method_path(method)
+        return read_json(path) if path.is_file() else None
+
+    # -- results.json -------------------------------------------------------------------------
+    def write_results(self, results: dict) -> None:
+        results = {"schema_version": SCHEMA_VERSION, **results}
+        write_json(self.results_path, results)
+
+    def read_results(self) -> dict:
+        return load_results(self.root)
+
+
+def load_results(run_dir: Path) -> dict:
+    """Read and check results.json of a run folder (or a results.json path)."""
+    path = Path(run_dir)
+    if path.is_dir():
+        path = path / "results.json"
+    data = read_json(path)
+    if not isinstance(data, dict) or "schema_version" not in data:
+        raise ResultsError(f"{path}: not a locbench results file (no schema_version)")
+    if data["schema_version"] != SCHEMA_VERSION:
+        raise ResultsError(f"{path}: schema_version {data['schema_version']!r} is not supported "
+                           f"(this locbench reads {SCHEMA_VERSION})")
+    if not isinstance(data.get("methods"), dict):
+        raise ResultsError(f"{path}: 'methods' must be a mapping")
+    return data
+
+
+def validate_results(data: dict) -> list[str]:
+    """Problems with a results dict (empty list when it has the documented shape)."""
+    problems = []
+    if data.get("schema_version") != SCHEMA_VERSION:
+        problems.append(f"schema_version is {data.get('schema_version')!r}, expected {SCHEMA_VERSION}")
+    for key in ("dataset", "environment", "methods"):
+        if key not in data:
+            problems.append(f"missing key {key!r}")
+    for name, m in (data.get("methods") or {}).items():
+        for key in ("sequential", "storage_bytes", "fit_seconds", "peak_rss_bytes", "status", "summary",
+                    "sequences"):
+            if key not in m:
+                problems.append(f"method {name!r}: missing key {key!r}")
+        summaries: Iterable = [m.get("summary") or {}] + list((m.get("sequences") or {}).values())
+        for s in summaries:
+            for key in ("frames", "failed_frames", "translation_error_m", "rotation_error_deg", "recall",
+                        "latency_ms"):
+                if s and key not in s:
+                    problems.append(f"method {name!r}: a summary lacks {key!r}")
+    return problems

@@ -1,0 +1,1 @@
+"""Sanity baselines shipped with locbench (the floor of every table)."""
