@@ -1,0 +1,83 @@
+"""Helpers shared by the retrieval localizers: candidate counts, pose combination, yaw rotations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from locbench.protocols import Candidate
+from locbench.types import Pose, quaternion_to_rotation
+
+# The runner's place-recognition recall needs recall@1% and recall@N (N up to 25) candidates.
+MIN_RECALL_CANDIDATES = 25
+
+
+def required_candidate_count(database_size: int) -> int:
+    """How many ranked candidates a query must return: max(25, ceil(1 % of the database)),
+    never more than the database holds."""
+    return int(min(database_size, max(MIN_RECALL_CANDIDATES, math.ceil(0.01 * database_size))))
+
+
+def yaw_rotation(yaw_rad: float) -> np.ndarray:
+    """4x4 rotation about the sensor's z axis by `yaw_rad` (counter-clockwise seen from above)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    m = np.eye(4)
+    m[:2, :2] = [[c, -s], [s, c]]
+    return m
+
+
+def combine_candidate_poses(candidates: list[Candidate], k: int, epsilon: float = 1e-6) -> Pose:
+    """Weighted mean of the top-k candidates' poses, weights 1 / (score + epsilon).
+
+    Translation: weighted mean (metres, world frame). Rotation: weighted mean of quaternions
+    sign-aligned with the best one, renormalised (the chordal L2 mean; fine for nearby rotations).
+    With k = 1 this is the best candidate's pose."""
+    top = candidates[:max(1, k)]
+    if len(top) == 1:
+        return top[0].pose
+    weights = np.array([1.0 / (max(c.score, 0.0) + epsilon) for c in top])
+    weights /= weights.sum()
+    translation = sum(w * c.pose.translation for w, c in zip(weights, top))
+    reference = top[0].pose.quaternion
+    quats = []
+    for c in top:
+        q = c.pose.quaternion
+        quats.append(q if np.dot(q, reference) >= 0 else -q)
+    q_mean = np.einsum("i,ij->j", weights, np.array(quats))
+    rotation = quaternion_to_rotation(q_mean / np.linalg.norm(q_mean))
+    return Pose.from_rotation_translation(rotation, translation)
+
+
+__all__ = ["MIN_RECALL_CANDIDATES", "required_candidate_count", "yaw_rotation",
+           "combine_candidate_poses"]
+
+
+OUTDOOR_MAX_RANGE_M = 80.0  # Scan Context's published range; PointNetVLAD's crop is similar
+
+
+def estimate_max_range(map_sequences: list, environment: str, *, percentile: float = 99.0,
+                       frames_per_sequence: int = 5) -> float:
+    """A descriptor's radius (m): 80 m outdoors; indoors the given percentile of the horizontal
+    range of points in a few evenly spaced map scans (a room's size, not the sensor's reach)."""
+    if environment != "indoor":
+        return OUTDOOR_MAX_RANGE_M
+    ranges = []
+    for seq in map_sequences:
+        for i in np.linspace(0, len(seq) - 1, min(len(seq), frames_per_sequence)).astype(int):
+            xyz = seq[int(i)].points[:, :3]
+            ranges.append(np.hypot(xyz[:, 0], xyz[:, 1]))
+    if not ranges:
+        return OUTDOOR_MAX_RANGE_M
+    return float(max(np.percentile(np.concatenate(ranges), percentile), 1e-3))
+
+
+def dataset_radii(context, environment: str) -> tuple[float, float, float]:
+    """(positive, negative, recall) radii in metres: the dataset's metadata when it has them,
+    else 10 / 25 / 25 m outdoors; indoors the recall radius (default 1 m) scales 10 / 25."""
+    meta = dict(getattr(getattr(context, "dataset", None), "metadata", None) or {})
+    default_recall = 25.0 if environment != "indoor" else 1.0
+    recall = float(meta.get("recall_radius_m", default_recall))
+    positive = float(meta.get("positive_radius_m", recall * 10.0 / 25.0))
+    negative = float(meta.get("negative_radius_m", recall))
+    return positive, negative, recall
