@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from locbench.errors import ResultsError
+from locbench.results import safe_name
 
 SUPPORTED_SCHEMA_VERSIONS = (1,)
 RESULTS_FILE = "results.json"
@@ -23,9 +24,9 @@ MANIFEST_FILE = "manifest.json"
 REPORTS_DIR = "reports"
 
 
-def file_stem(sequence: str) -> str:
-    """File-name form of a sequence name ("/" becomes "__")."""
-    return sequence.replace("/", "__")
+def file_stem(name: str) -> str:
+    """File-name form of a method or sequence name ("/" becomes "__"), as the run folder writes it."""
+    return safe_name(name)
 
 
 def stat(stats: dict | None, *keys: str) -> float | None:
@@ -107,10 +108,10 @@ class RunResults:
         return None
 
     def frames_path(self, method: str, sequence: str) -> Path:
-        return self.path / "frames" / method / f"{file_stem(sequence)}.csv"
+        return self.path / "frames" / file_stem(method) / f"{file_stem(sequence)}.csv"
 
     def poses_path(self, method: str, sequence: str, fmt: str = "kitti") -> Path:
-        return self.path / "poses" / method / f"{file_stem(sequence)}.{fmt}.txt"
+        return self.path / "poses" / file_stem(method) / f"{file_stem(sequence)}.{fmt}.txt"
 
     @property
     def reports_dir(self) -> Path:

@@ -304,7 +304,7 @@ def table_to_rich(table: Table):
     return out
 
 
-def print_run_tables(run_or_dir: RunResults | str, console=None) -> None:
+def print_tables(run_or_dir: RunResults | str, console=None) -> None:
     """Print a run's tables to the terminal (for `locbench show DIR` and the end of `locbench run`)."""
     from rich.console import Console
 
@@ -316,3 +316,6 @@ def print_run_tables(run_or_dir: RunResults | str, console=None) -> None:
                   f"{run.map_frames if run.map_frames is not None else '?'} map frames")
     for table in run_tables(run):
         console.print(table_to_rich(table))
+
+
+print_run_tables = print_tables

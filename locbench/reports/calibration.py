@@ -1,0 +1,47 @@
+"""A fixed numpy workload timed at run start, so latencies of two runs can be compared on a
+noisy, shared machine: `compare` divides each run's median latency by its calibration time.
+
+The runner records `manifest.json["calibration"] = calibration_workload()`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+CALIBRATION_WORKLOAD = "numpy-mix-v1"  # change the name whenever the workload changes
+
+
+def workload_once() -> float:
+    """One pass of the fixed workload (matrix products, a sort, pairwise distances, elementwise
+    maths: the kinds of work localizers do); returns a checksum so nothing is optimised away."""
+    rng = np.random.default_rng(12345)
+    a = rng.standard_normal((192, 192))
+    for _ in range(3):
+        a = a @ a.T
+        a /= np.abs(a).max()
+    values = np.sort(rng.random(100_000))
+    points = rng.standard_normal((600, 3))
+    distances = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(-1))
+    waves = np.sin(np.linspace(0.0, 50.0, 200_000)) ** 2
+    return float(a.sum() + values[::1000].sum() + distances.min(axis=1).sum() + waves.sum())
+
+
+def calibration_workload(repeats: int = 5) -> dict:
+    """Time `repeats` passes after one warm-up (about 0.1-0.2 s in total, well under 0.5 s).
+
+    "seconds" is the fastest pass: for a fixed workload the minimum tracks the machine's speed
+    and is far steadier than the median under contention (seen here on 2 shared cores: medians
+    16-32 ms, minima 15.5-17 ms). Returns {"workload", "seconds", "median_seconds", "repeats"}."""
+    workload_once()
+    times = []
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        workload_once()
+        times.append(time.perf_counter() - start)
+    return {"workload": CALIBRATION_WORKLOAD, "seconds": float(min(times)),
+            "median_seconds": float(np.median(times)), "repeats": len(times)}
+
+
+measure_calibration = calibration_workload
