@@ -128,7 +128,7 @@ def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str,
     for hook_name in HOOKS:
         caller = getattr(pm.hook, hook_name)
         # Call each plugin's implementation alone, so the registry knows who registered what.
-        for impl in reversed(caller.get_hookimpls()):  # pluggy lists them last-registered first
+        for impl in caller.get_hookimpls():  # in registration order: built-ins first
             registry.current_plugin = impl.plugin_name
             try:
                 impl.function(**{arg: registry for arg in impl.argnames if arg == "registry"})
