@@ -1,0 +1,177 @@
+"""The plain-folder loader (`folder:PATH`), also the layout simulated worlds are written in.
+
+Layout:
+    ROOT/
+      dataset.json          optional: {"name", "splits": {"map", "validation", "query"},
+                            "metadata": {...}, "sequences": {NAME: {"metadata": {...}}}}
+      SEQ_A/                one sub-folder per sequence (sorted by name)
+        000000.bin ...      scans sorted by file name: .bin (float32 N x 4 rows), .npy (N x 3|4),
+                            .pcd or .ply (read with open3d); also accepted inside SEQ_A/scans/
+        poses.txt           optional: T_world_sensor per scan, KITTI 3x4 rows or TUM lines
+        times.txt           optional: seconds per scan (else TUM stamps, else 10 Hz from 0)
+When ROOT holds scans itself and no sub-folders, it is one sequence named after ROOT.
+Without dataset.json the splits are: map = every sequence but the last, query = the last
+(a single sequence is both).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locbench.datasets.common import (inside_root, read_bin_rows, read_pose_file, read_times,
+                                      resolve_root, retrieval_radii)
+from locbench.errors import DatasetError
+from locbench.types import Dataset, Sequence, Splits
+
+SCAN_EXTENSIONS = (".bin", ".npy", ".pcd", ".ply")
+MANIFEST = "dataset.json"
+DEFAULT_RATE_HZ = 10.0
+
+
+def read_scan_file(path: Path, frame: int | None = None) -> np.ndarray:
+    """Read one scan file by extension: float32 (N, 3|4) in the sensor frame."""
+    ext = path.suffix.lower()
+    if ext == ".bin":
+        return read_bin_rows(path, 4, frame)
+    if ext == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise DatasetError(f"not a readable .npy array ({exc})", path=path, frame=frame) from exc
+        if arr.ndim != 2 or arr.shape[1] not in (3, 4):
+            raise DatasetError(f"expected an (N, 3) or (N, 4) array, got shape {arr.shape}",
+                               path=path, frame=frame)
+        return arr.astype(np.float32, copy=False)
+    if ext in (".pcd", ".ply"):
+        return _read_with_open3d(path, frame)
+    raise DatasetError(f"unsupported scan extension {ext!r} (supported: {', '.join(SCAN_EXTENSIONS)})",
+                       path=path, frame=frame)
+
+
+def _read_with_open3d(path: Path, frame: int | None) -> np.ndarray:
+    import open3d as o3d
+
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    if "positions" not in cloud.point or len(cloud.point.positions) == 0:
+        raise DatasetError("no points could be read (empty or malformed file)", path=path, frame=frame)
+    xyz = cloud.point.positions.numpy().astype(np.float32)
+    for key in ("intensity", "intensities", "reflectance"):
+        if key in cloud.point:
+            intensity = cloud.point[key].numpy().reshape(-1, 1).astype(np.float32)
+            return np.hstack([xyz, intensity])
+    return xyz
+
+
+def _scan_files(root: Path, folder: Path) -> list[Path]:
+    base = folder
+    for sub in ("scans", "velodyne"):
+        if (folder / sub).is_dir():
+            base = folder / sub
+            break
+    files = sorted(p for p in base.iterdir() if p.suffix.lower() in SCAN_EXTENSIONS and p.is_file())
+    stems: dict[str, Path] = {}
+    for p in files:
+        if p.stem in stems:
+            raise DatasetError(f"two scan files share the name {p.stem!r} ({stems[p.stem].name}, {p.name})",
+                               path=base)
+        stems[p.stem] = p
+        inside_root(root, p)
+    return files
+
+
+def load_folder_sequence(root: Path, folder: Path, name: str, metadata: dict | None = None) -> Sequence:
+    """One sequence folder: scans sorted by name, optional poses.txt and times.txt."""
+    files = _scan_files(root, folder)
+    if not files:
+        raise DatasetError(f"no scan files ({', '.join(SCAN_EXTENSIONS)})", path=folder)
+    poses, stamps = None, None
+    pose_path = folder / "poses.txt"
+    if pose_path.exists():
+        poses, stamps, _ = read_pose_file(inside_root(root, pose_path))
+        if len(poses) != len(files):
+            raise DatasetError(f"{len(poses)} poses for {len(files)} scans in {folder.name}/",
+                               path=pose_path, line=min(len(poses), len(files)) + 1)
+    times_path = folder / "times.txt"
+    if times_path.exists():
+        stamps = read_times(inside_root(root, times_path))
+        if len(stamps) != len(files):
+            raise DatasetError(f"{len(stamps)} timestamps for {len(files)} scans in {folder.name}/",
+                               path=times_path, line=min(len(stamps), len(files)) + 1)
+    if stamps is None:
+        stamps = np.arange(len(files)) / DEFAULT_RATE_HZ
+    sources = [str(p) for p in files]
+
+    def load_points(j: int) -> np.ndarray:
+        return read_scan_file(files[j], frame=j)
+
+    return Sequence(name, poses, stamps, load_points, dict(metadata or {}), sources)
+
+
+def _read_manifest(root: Path) -> dict[str, Any]:
+    path = root / MANIFEST
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(inside_root(root, path).read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    if not isinstance(data, dict):
+        raise DatasetError("the top level must be an object", path=path)
+    unknown = set(data) - {"name", "splits", "metadata", "sequences"}
+    if unknown:
+        raise DatasetError(f"unknown keys {sorted(unknown)} (allowed: name, splits, metadata, sequences)",
+                           path=path)
+    return data
+
+
+def load_folder(path: str | os.PathLike, *, name: str | None = None,
+                metadata: dict[str, Any] | None = None) -> Dataset:
+    """Open a plain-folder dataset (layout in the module docstring). Frames load lazily."""
+    root = resolve_root(path, "folder")
+    manifest = _read_manifest(root)
+    folders = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+    seq_folders = [p for p in folders if _scan_files(root, p)]
+    if not seq_folders:
+        if _scan_files(root, root):
+            seq_folders = [root]
+        else:
+            raise DatasetError(f"no sequence folders with scans ({', '.join(SCAN_EXTENSIONS)}) found",
+                               path=root)
+    meta = {"environment": "outdoor", "sensor": "unknown"}
+    meta.update(manifest.get("metadata", {}))
+    meta.update(metadata or {})
+    for key, value in retrieval_radii(meta["environment"], meta.get("radius_scale")).items():
+        meta.setdefault(key, value)
+    seq_meta = manifest.get("sequences", {})
+    sequences = {}
+    for folder in seq_folders:
+        seq_name = folder.name
+        m = {"environment": meta["environment"]}
+        m.update(seq_meta.get(seq_name, {}).get("metadata", {}))
+        sequences[seq_name] = load_folder_sequence(root, folder, seq_name, m)
+    names = list(sequences)
+    if "splits" in manifest:
+        s = manifest["splits"]
+        splits = Splits(tuple(s.get("map", ())), tuple(s.get("validation", ())), tuple(s.get("query", ())))
+    elif len(names) == 1:
+        splits = Splits(tuple(names), (), tuple(names))
+    else:
+        splits = Splits(tuple(names[:-1]), (), (names[-1],))
+    meta["root"] = str(root)
+    return Dataset(name or manifest.get("name") or root.name, sequences, splits, meta)
+
+
+def write_manifest(root: Path, name: str, splits: Splits, metadata: dict[str, Any],
+                   sequence_metadata: dict[str, dict[str, Any]]) -> None:
+    """Write dataset.json (used by the simulated worlds; handy for users' own folders)."""
+    data = {"name": name,
+            "splits": {"map": list(splits.map), "validation": list(splits.validation),
+                       "query": list(splits.query)},
+            "metadata": metadata,
+            "sequences": {k: {"metadata": v} for k, v in sequence_metadata.items()}}
+    (root / MANIFEST).write_text(json.dumps(data, indent=1, default=str))

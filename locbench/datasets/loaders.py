@@ -1,0 +1,39 @@
+"""Dispatch from loader name to loader function, with DatasetOptions.params as keyword options."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from locbench.errors import ConfigError
+from locbench.registry import DatasetOptions
+from locbench.types import Dataset
+
+
+def _functions() -> dict[str, Any]:
+    from locbench.datasets.folder import load_folder
+
+    table: dict[str, Any] = {"folder": load_folder}
+    try:
+        from locbench.datasets.kitti import load_kitti
+        from locbench.datasets.nclt import load_nclt
+        from locbench.datasets.oxford import load_oxford
+        from locbench.datasets.vreloc import load_vreloc
+    except ImportError:  # loaders still being written
+        return table
+    table.update(kitti=load_kitti, oxford=load_oxford, vreloc=load_vreloc, nclt=load_nclt)
+    return table
+
+
+def open_loader(kind: str, options: DatasetOptions) -> Dataset:
+    """Open `kind:options.path`; options.params become keyword arguments of the loader."""
+    table = _functions()
+    if kind not in table:
+        raise ConfigError(f"unknown loader {kind!r}; loaders: {', '.join(sorted(table))}")
+    function = table[kind]
+    accepted = set(inspect.signature(function).parameters) - {"path"}
+    unknown = set(options.params) - accepted
+    if unknown:
+        raise ConfigError(f"dataset_options for {kind!r}: unknown keys {sorted(unknown)}; "
+                          f"accepted: {', '.join(sorted(accepted)) or '(none)'}")
+    return function(options.path, **options.params)

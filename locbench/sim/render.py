@@ -1,0 +1,61 @@
+"""Rendering trajectories into the plain-folder layout (scans .bin, poses.txt, times.txt)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from locbench.datasets.common import write_kitti_poses, write_times
+from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, simulate_scan
+
+
+def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: LidarModel,
+                    static_scenes: list[MeshScene],
+                    dynamic_meshes: Callable[[int], dict[str, tuple[np.ndarray, np.ndarray]]],
+                    dynamic_albedo: dict[str, float], effects: ScanEffects,
+                    rng: np.random.Generator, on_scan: Callable[[], None] | None = None) -> list[int]:
+    """Cast one scan per pose (T_world_sensor, (M, 4, 4)) and write `folder/NNNNNN.bin` (float32
+    N x 4 rows), poses.txt (KITTI 3x4) and times.txt (s). `dynamic_meshes(k)` gives the moving
+    objects at frame k. Returns the number of points of each scan."""
+    folder.mkdir(parents=True, exist_ok=True)
+    directions = lidar.directions()
+    counts = []
+    for k, pose in enumerate(poses):
+        scenes = list(static_scenes)
+        dynamic = dynamic_meshes(k)
+        if dynamic:
+            scenes.append(MeshScene(dynamic, dynamic_albedo))
+        points = simulate_scan(pose, lidar, directions, scenes, effects, rng)
+        points.astype("<f4").tofile(folder / f"{k:06d}.bin")
+        counts.append(len(points))
+        if on_scan is not None:
+            on_scan()
+    write_kitti_poses(folder / "poses.txt", poses)
+    write_times(folder / "times.txt", times)
+    return counts
+
+
+def progress_bar(total: int, enabled: bool, description: str):
+    """A tqdm bar (disabled when `enabled` is False)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=description, unit="scan", leave=False)
+
+
+def pose_matrix(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """T_world_sensor from position (m) and roll/pitch/yaw (rad), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    from locbench.datasets.common import xyzrpy_to_matrix
+
+    return xyzrpy_to_matrix((x, y, z, roll, pitch, yaw))
+
+
+def smooth_noise(rng: np.random.Generator, s: np.ndarray, amplitude: float,
+                 wavelengths: tuple[float, float]) -> np.ndarray:
+    """A smooth random function of arc length s (sum of 3 sinusoids), values within +-amplitude."""
+    out = np.zeros_like(s, dtype=np.float64)
+    for _ in range(3):
+        wl = rng.uniform(*wavelengths)
+        out += np.sin(2 * np.pi * s / wl + rng.uniform(0, 2 * np.pi)) * rng.uniform(0.5, 1.0)
+    return out * amplitude / 3.0
