@@ -21,6 +21,20 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 BAD_INPUT_ERRORS = (ConfigError, DatasetError, UnknownNameError, ResultsError, PluginError, PoseError)
 
 
+def _version_callback(value: bool) -> None:
+    if value:
+        import locbench
+
+        typer.echo(f"locbench {locbench.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Compare LiDAR localizers on the same data, under the same clock."""
+
+
 def _console():
     from rich.console import Console
 
@@ -105,8 +119,12 @@ def run(
     for entry in run_config.method_entries():  # unknown names fail before any data is generated
         loaded.registry.localizer(entry.localizer_name)
     console = _console()
-    outcome = run_benchmark(run_config, registry=loaded.registry, out_dir=out, resume=resume is not None,
-                            plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    try:
+        outcome = run_benchmark(run_config, registry=loaded.registry, out_dir=out, resume=resume is not None,
+                                plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    except KeyboardInterrupt:
+        typer.echo("Interrupted: results written so far are kept; continue with --resume RUN_DIR.", err=True)
+        raise typer.Exit(130) from None
     _print_tables(outcome.run_dir, console)
     console.print(f"\nRun folder: {outcome.run_dir}")
     failed = [m for m, r in outcome.results["methods"].items() if r.get("status") != "ok"]
@@ -220,29 +238,20 @@ _mount_subcommands()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `locbench` console script; returns the exit code."""
-    import click
+    """Entry point of the `locbench` console script; returns the exit code.
 
+    Typer handles usage errors itself (exit 2); library errors arrive here as LocbenchError."""
     try:
-        result = app(args=argv, standalone_mode=False)
-        return int(result) if isinstance(result, int) else 0
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
-    except click.exceptions.Abort:
-        typer.echo("Aborted.", err=True)
-        return 1
-    except click.ClickException as exc:
-        exc.show()
-        return 2
-    except KeyboardInterrupt:
-        typer.echo("Interrupted: results written so far are kept; continue with --resume DIR.", err=True)
-        return 130
+        app(args=argv, prog_name="locbench")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except BAD_INPUT_ERRORS as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2
     except LocbenchError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 1
+    return 0
 
 
 if __name__ == "__main__":
