@@ -28,18 +28,22 @@ def workload_once() -> float:
     return float(a.sum() + values[::1000].sum() + distances.min(axis=1).sum() + waves.sum())
 
 
-def calibration_workload(repeats: int = 5) -> dict:
-    """Time `repeats` passes after one warm-up (about 0.1-0.2 s in total, well under 0.5 s).
+def calibration_workload(repeats: int = 5, budget_s: float = 0.4) -> dict:
+    """Time up to `repeats` passes after one warm-up, stopping early once `budget_s` has been
+    spent (about 0.1 s on an idle 2-core machine; the budget keeps it under 0.5 s under load).
 
     "seconds" is the fastest pass: for a fixed workload the minimum tracks the machine's speed
     and is far steadier than the median under contention (seen here on 2 shared cores: medians
     16-32 ms, minima 15.5-17 ms). Returns {"workload", "seconds", "median_seconds", "repeats"}."""
+    began = time.perf_counter()
     workload_once()
-    times = []
+    times: list[float] = []
     for _ in range(max(1, repeats)):
         start = time.perf_counter()
         workload_once()
         times.append(time.perf_counter() - start)
+        if time.perf_counter() - began + times[-1] > budget_s:
+            break
     return {"workload": CALIBRATION_WORKLOAD, "seconds": float(min(times)),
             "median_seconds": float(np.median(times)), "repeats": len(times)}
 

@@ -169,11 +169,11 @@ def plot_scaling(result: dict[str, Any], out_path: str | Path) -> Path:
         sizes = np.array([p["map_frames"] for p in points], float)
         latency = np.array([p["latency_ms_median"] for p in points], float)
         storage = np.array([max(p["storage_bytes"], 1) for p in points], float)
-        lat_fit, sto_fit = method.get("latency", {}), method.get("storage", {})
-        axes[0].plot(sizes, latency, "o-", label=f"{name} (slope {lat_fit.get('slope', float('nan')):.2f}, "
-                                                   f"{lat_fit.get('complexity', '?')})")
-        axes[1].plot(sizes, storage, "o-", label=f"{name} (slope {sto_fit.get('slope', float('nan')):.2f}, "
-                                                   f"{sto_fit.get('complexity', '?')})")
+        for ax, values, fit in ((axes[0], latency, method.get("latency") or {}),
+                                (axes[1], storage, method.get("storage") or {})):
+            slope = fit.get("slope")
+            slope_text = "?" if slope is None else f"{slope:.2f}"
+            ax.plot(sizes, values, "o-", label=f"{name} (slope {slope_text}, {fit.get('complexity', '?')})")
     for ax, label in ((axes[0], "median query latency (ms)"), (axes[1], "storage (bytes)")):
         ax.set_xscale("log")
         ax.set_yscale("log")

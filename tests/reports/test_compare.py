@@ -150,3 +150,12 @@ def test_parse_percent():
     for bad in ("ten", "-5%", "nan"):
         with pytest.raises(ResultsError):
             parse_percent(bad)
+
+
+def test_calibration_records_a_named_positive_time():
+    from locbench.reports.calibration import CALIBRATION_WORKLOAD, calibration_workload
+
+    record = calibration_workload(repeats=2)
+    assert record["workload"] == CALIBRATION_WORKLOAD
+    assert 0 < record["seconds"] <= record["median_seconds"]
+    assert 1 <= record["repeats"] <= 2
