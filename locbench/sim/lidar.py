@@ -77,7 +77,7 @@ class MeshScene:
         n = len(rays)
         if self.empty:
             return np.full(n, np.inf, np.float32), np.zeros(n, np.float32), np.zeros((n, 3), np.float32)
-        out = self.scene.cast_rays(o3d.core.Tensor(rays))
+        out = self.scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays)))
         t_hit = out["t_hit"].numpy()
         ids = out["geometry_ids"].numpy().astype(np.int64)
         hit = np.isfinite(t_hit)
@@ -85,36 +85,61 @@ class MeshScene:
         return t_hit, albedo.astype(np.float32), out["primitive_normals"].numpy()
 
 
+def dynamic_ray_mask(pose: np.ndarray, lidar: LidarModel, centers_xy: np.ndarray,
+                     radii: np.ndarray) -> np.ndarray:
+    """Rays (azimuth-major, as LidarModel.directions) whose azimuth can see one of the dynamic
+    objects bounded by vertical cylinders (centres (K, 2) world, radii (K,) m)."""
+    steps = lidar.azimuth_steps
+    if len(centers_xy) == 0:
+        return np.zeros(steps * lidar.beams, dtype=bool)
+    d = np.asarray(centers_xy) - pose[:2, 3]
+    heading = np.arctan2(pose[1, 0], pose[0, 0])
+    dist = np.linalg.norm(d, axis=1)
+    center_az = np.arctan2(d[:, 1], d[:, 0]) - heading
+    half = np.where(dist > radii, np.arcsin(np.clip(radii / np.maximum(dist, 1e-9), 0, 1)), np.pi)
+    half = half + 0.05  # margin for roll/pitch and the azimuth grid
+    az = np.linspace(0.0, 2 * np.pi, steps, endpoint=False)
+    diff = np.abs((az[None, :] - center_az[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    columns = (diff <= half[:, None]).any(axis=0)
+    return np.repeat(columns, lidar.beams)
+
+
 def simulate_scan(pose: np.ndarray, lidar: LidarModel, directions: np.ndarray,
-                  scenes: list[MeshScene], effects: ScanEffects,
-                  rng: np.random.Generator) -> np.ndarray:
-    """One scan from sensor pose T_world_sensor (4x4) into the union of `scenes` (nearest hit wins).
+                  scenes: list[MeshScene], effects: ScanEffects, rng: np.random.Generator,
+                  dynamic: MeshScene | None = None, dynamic_rays: np.ndarray | None = None) -> np.ndarray:
+    """One scan from sensor pose T_world_sensor (4x4) into the union of `scenes` (nearest hit wins),
+    plus `dynamic` cast only along the rays selected by the boolean mask `dynamic_rays`.
 
     Returns float32 (N, 4) points in the sensor frame (x, y, z m; intensity in [0, 1]); rays that
     miss, fall outside [min_range_m, max_range_m], graze a surface or drop out are left out."""
-    rotation = pose[:3, :3]
-    world_dirs = directions @ rotation.T
+    world_dirs = (directions @ pose[:3, :3].T).astype(np.float32)
     rays = np.empty((len(directions), 6), dtype=np.float32)
     rays[:, :3] = pose[:3, 3]
     rays[:, 3:] = world_dirs
-    best_t = np.full(len(directions), np.inf, dtype=np.float32)
-    best_albedo = np.zeros(len(directions), dtype=np.float32)
-    best_normal = np.zeros((len(directions), 3), dtype=np.float32)
-    for scene in scenes:
-        t_hit, albedo, normal = scene.cast(rays)
-        closer = t_hit < best_t
-        best_t = np.where(closer, t_hit, best_t)
-        best_albedo = np.where(closer, albedo, best_albedo)
-        best_normal[closer] = normal[closer]
-    cos_incidence = np.abs(np.einsum("ij,ij->i", best_normal, world_dirs.astype(np.float32)))
-    keep = (np.isfinite(best_t) & (best_t >= lidar.min_range_m) & (best_t <= lidar.max_range_m)
-            & (cos_incidence > 0.02))
+    best_t, best_albedo, best_normal = scenes[0].cast(rays)
+    extra = [(s, None) for s in scenes[1:]]
+    if dynamic is not None and not dynamic.empty:
+        sel = np.nonzero(dynamic_rays)[0] if dynamic_rays is not None else None
+        extra.append((dynamic, sel))
+    for scene, sel in extra:
+        t_hit, albedo, normal = scene.cast(rays if sel is None else rays[sel])
+        idx = np.arange(len(rays)) if sel is None else sel
+        closer = t_hit < best_t[idx]
+        chosen = idx[closer]
+        best_t[chosen] = t_hit[closer]
+        best_albedo[chosen] = albedo[closer]
+        best_normal[chosen] = normal[closer]
+    hit = np.nonzero(np.isfinite(best_t) & (best_t >= lidar.min_range_m) & (best_t <= lidar.max_range_m))[0]
+    cos_incidence = np.abs(np.einsum("ij,ij->i", best_normal[hit], world_dirs[hit]))
+    keep = cos_incidence > 0.02
     if effects.dropout > 0:
-        keep &= rng.random(len(keep)) >= effects.dropout
-    r = best_t[keep].astype(np.float64)
+        keep &= rng.random(len(hit)) >= effects.dropout
+    hit, cos_incidence = hit[keep], cos_incidence[keep]
+    r = best_t[hit]
     if effects.range_noise_m > 0:
-        r = r + rng.normal(0.0, effects.range_noise_m, size=r.shape)
-    xyz = directions[keep] * r[:, None]
-    intensity = best_albedo[keep] * (0.3 + 0.7 * cos_incidence[keep]) * np.exp(-r / 150.0)
-    intensity = np.clip(intensity + rng.normal(0.0, 0.02, size=r.shape), 0.0, 1.0)
-    return np.column_stack([xyz, intensity]).astype(np.float32)
+        r = r + rng.normal(0.0, effects.range_noise_m, size=r.shape).astype(np.float32)
+    out = np.empty((len(hit), 4), dtype=np.float32)
+    out[:, :3] = directions[hit] * r[:, None]
+    intensity = best_albedo[hit] * (0.3 + 0.7 * cos_incidence) * np.exp(-r / 150.0)
+    out[:, 3] = np.clip(intensity + rng.normal(0.0, 0.02, size=r.shape), 0.0, 1.0)
+    return out

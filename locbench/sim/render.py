@@ -8,26 +8,27 @@ from typing import Callable
 import numpy as np
 
 from locbench.datasets.common import write_kitti_poses, write_times
-from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, simulate_scan
+from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, dynamic_ray_mask, simulate_scan
 
 
 def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: LidarModel,
                     static_scenes: list[MeshScene],
-                    dynamic_meshes: Callable[[int], dict[str, tuple[np.ndarray, np.ndarray]]],
+                    dynamic_meshes: Callable[[int], tuple[dict[str, tuple[np.ndarray, np.ndarray]],
+                                                          np.ndarray, np.ndarray]],
                     dynamic_albedo: dict[str, float], effects: ScanEffects,
                     rng: np.random.Generator, on_scan: Callable[[], None] | None = None) -> list[int]:
     """Cast one scan per pose (T_world_sensor, (M, 4, 4)) and write `folder/NNNNNN.bin` (float32
     N x 4 rows), poses.txt (KITTI 3x4) and times.txt (s). `dynamic_meshes(k)` gives the moving
-    objects at frame k. Returns the number of points of each scan."""
+    objects at frame k: (meshes by class, bounding-circle centres (K, 2), radii (K,)), used to cast
+    only the rays that can reach them. Returns the number of points of each scan."""
     folder.mkdir(parents=True, exist_ok=True)
     directions = lidar.directions()
     counts = []
     for k, pose in enumerate(poses):
-        scenes = list(static_scenes)
-        dynamic = dynamic_meshes(k)
-        if dynamic:
-            scenes.append(MeshScene(dynamic, dynamic_albedo))
-        points = simulate_scan(pose, lidar, directions, scenes, effects, rng)
+        meshes, centers, radii = dynamic_meshes(k)
+        scene = MeshScene(meshes, dynamic_albedo) if meshes else None
+        mask = dynamic_ray_mask(pose, lidar, centers, radii) if meshes else None
+        points = simulate_scan(pose, lidar, directions, static_scenes, effects, rng, scene, mask)
         points.astype("<f4").tofile(folder / f"{k:06d}.bin")
         counts.append(len(points))
         if on_scan is not None:

@@ -202,6 +202,7 @@ def generate_room(folder: Path, params: RoomParams, seed: int, *, progress: bool
 
             def dynamic(k: int, persons=persons, robot=robot):
                 b = M.MeshBuilder()
+                centers = []
                 for track in persons:
                     p = track[min(k, len(track) - 1)].copy()
                     d = p - robot[k, :2]
@@ -209,7 +210,9 @@ def generate_room(folder: Path, params: RoomParams, seed: int, *, progress: bool
                     if dist < 0.6:  # a person steps around the robot rather than through it
                         p = robot[k, :2] + (d / dist if dist > 1e-6 else np.array([1.0, 0.0])) * 0.6
                     add_person(b, p, 1.75)
-                return {"person": b.arrays()} if len(b) else {}
+                    centers.append(p)
+                meshes = {"person": b.arrays()} if len(b) else {}
+                return meshes, np.asarray(centers, float).reshape(-1, 2), np.full(len(centers), 0.3)
 
             counts = render_sequence(folder / name, poses, times, lidar, [scene], dynamic,
                                      {"person": 0.4}, effects, rng, bar.update)

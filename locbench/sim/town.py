@@ -57,8 +57,8 @@ class TownParams(StrictModel):
 
 
 SIZES: dict[str, dict[str, Any]] = {
-    # 9 traversals of the first 160 m (one corner), every 3rd frame (~4 m apart), 720 azimuth steps.
-    "quick": {"azimuth_steps": 720, "keep_every": 3, "route_length_m": 160.0},
+    # 9 traversals of the first 150 m (one corner), every 3rd frame (~4.5 m apart), 600 azimuth steps.
+    "quick": {"azimuth_steps": 600, "keep_every": 3, "route_length_m": 150.0},
     # 9 full loops of ~600 m, a scan every ~1.4 m, 1800 azimuth steps.
     "default": {},
 }
@@ -164,7 +164,7 @@ class Town:
         tree = cKDTree(self.route.xy)
 
         def clear_of_road(pts: np.ndarray, clearance: float) -> bool:
-            return bool(tree.query(pts)[0].min() >= clearance)
+            return bool(tree.query(pts[::7])[0].min() >= clearance)
 
         ground = M.MeshBuilder()
         ground.add(*M.ground_plane(lo[0] - 100, lo[1] - 100, hi[0] + 100, hi[1] + 100))
@@ -386,25 +386,31 @@ class _Movers:
         self.people = [(lo + rng.uniform(0, span), rng.choice([-1, 1]) * rng.uniform(0.8, 1.6),
                         rng.choice([-1, 1]) * rng.uniform(6.3, 8.6), rng.uniform(1.55, 1.9)) for _ in range(n_ped)]
 
-    def meshes(self, t: float, sensor_xy: np.ndarray, radius: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    def meshes(self, t: float, sensor_xy: np.ndarray, radius: float):
+        """(meshes by class, bounding-circle centres (K, 2), radii (K,)) of the movers near the sensor."""
         route = self.town.route
         cars, people = M.MeshBuilder(), M.MeshBuilder()
+        centers, radii = [], []
         for s0, v, lateral, length, width, height in self.cars:
             s = s0 + v * t
             p, _, nrm, heading = route.at(np.array([s]))
             c = p[0] + nrm[0] * lateral
             if np.linalg.norm(c - sensor_xy) < radius:
                 add_car(cars, c, heading[0] + np.pi, length, width, height)
+                centers.append(c)
+                radii.append(0.5 * np.hypot(length, width))
         for s0, v, lateral, height in self.people:
             c = route.offset_point(s0 + v * t, lateral)
             if np.linalg.norm(c - sensor_xy) < radius:
                 add_person(people, c, height)
+                centers.append(c)
+                radii.append(0.3)
         out = {}
         if len(cars):
             out["moving-car"] = cars.arrays()
         if len(people):
             out["pedestrian"] = people.arrays()
-        return out
+        return out, np.asarray(centers, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
 
 
 def generate_town(folder: Path, params: TownParams, seed: int, *, progress: bool = False) -> dict[str, Any]:

@@ -69,7 +69,7 @@ def generate_traversals(n_traversals: int, *, size: str = "quick", seed: int = 0
     """synthetic-town with `n_traversals` traversals (full1..fullN), for map-size scaling studies.
 
     Splits: the last 4 are query, the one before validation, the rest map (n >= 9). Per traversal
-    the quick size gives ~40 scans (160 m of route), the default size ~400 (the full loop).
+    the quick size gives ~35 scans (150 m of route), the default size ~400 (the full loop).
     `overrides` are TownParams fields, e.g. azimuth_steps=450, keep_every=1, route_length_m=None.
     """
     return open_world("synthetic-town", size=size, seed=seed, cache_dir=cache_dir, progress=progress,
