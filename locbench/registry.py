@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any, Callable, Literal
 
 from locbench.config import StrictModel, build_config
-from locbench.errors import PluginError, UnknownNameError
+from locbench.errors import ConfigError, PluginError, UnknownNameError
 from locbench.protocols import Localizer
 from locbench.types import Dataset
 
@@ -35,6 +35,7 @@ class LocalizerSpec:
     plugin: str
     sequential: bool | None = None  # None: ask the class
     code_packages: tuple[str, ...] = ()  # extra packages whose source keys the fit cache
+    test_config: dict[str, Any] | None = None  # smallest config for locbench.testing (fast fit)
 
     def make_config(self, values: dict[str, Any] | None = None, *, where: str | None = None) -> StrictModel:
         return build_config(self.config_model, values, where=where or f"config of method {self.name!r}")
@@ -65,13 +66,20 @@ class Registry:
 
     def add_localizer(self, name: str, factory: Callable[[Any], Localizer],
                       config_model: type[StrictModel], *, description: str = "",
-                      sequential: bool | None = None, code_packages: tuple[str, ...] = ()) -> None:
+                      sequential: bool | None = None, code_packages: tuple[str, ...] = (),
+                      test_config: dict[str, Any] | None = None) -> None:
         self._check_name(name, self.localizers, "method")
         if not (isinstance(config_model, type) and issubclass(config_model, StrictModel)):
             raise PluginError(f"plugin {self.current_plugin!r}: config model of {name!r} must be a "
                               "locbench.config.StrictModel subclass")
+        if test_config is not None:
+            try:
+                build_config(config_model, test_config, where=f"test_config of method {name!r}")
+            except ConfigError as exc:
+                raise PluginError(f"plugin {self.current_plugin!r}: {exc}") from None
         self.localizers[name] = LocalizerSpec(name, factory, config_model, description,
-                                              self.current_plugin, sequential, tuple(code_packages))
+                                              self.current_plugin, sequential, tuple(code_packages),
+                                              dict(test_config) if test_config is not None else None)
 
     def add_dataset(self, name: str, factory: Callable[[DatasetOptions], Dataset], *,
                     description: str = "", takes_path: bool = False) -> None:
