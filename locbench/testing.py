@@ -502,9 +502,16 @@ class LocalizerContract:
                 raise _CheckFailed(f"{where}: last_candidates()[{rank}].map_index is "
                                    f"{candidate.map_index!r}, not a non-negative int")
             scores.append(float(candidate.score))
-        if scores and not (np.all(np.isfinite(scores)) and np.all(np.diff(scores) >= 0)):
-            raise _CheckFailed(f"{where}: last_candidates() scores must be finite and ascending "
-                               f"(best first, lower is better), got {np.round(scores[:10], 4).tolist()}")
+        if scores and not np.all(np.isfinite(scores)):
+            raise _CheckFailed(f"{where}: last_candidates() scores must be finite, got "
+                               f"{np.round(scores[:10], 4).tolist()}...")
+        drops = np.flatnonzero(np.diff(scores) < 0)
+        if len(drops):
+            k = int(drops[0])
+            raise _CheckFailed(f"{where}: last_candidates() must be ranked best first by score (a "
+                               f"distance, lower is better), but rank {k + 1} (score {scores[k + 1]:.4g}) "
+                               f"comes after rank {k} (score {scores[k]:.4g}); {len(drops)} such "
+                               f"inversion(s) in {len(scores)} candidates")
 
     def check_unfitted(self) -> str:
         localizer = self._make("unfitted")
@@ -646,7 +653,7 @@ def contract_for_registered(name: str, registry: Any = None, *,
         from locbench.plugins import get_registry
         registry = get_registry()
     spec = registry.localizer(name)
-    values = merge(dict(getattr(spec, "test_config", None) or {}), overrides or {})
+    values = merge(dict(spec.test_config or {}), overrides or {})
     config = spec.make_config(values, where=f"test config of method {name!r}")
     options.setdefault("sequential", spec.sequential)
     return LocalizerContract(lambda: spec.factory(config.model_copy(deep=True)), name=name, **options)

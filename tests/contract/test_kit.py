@@ -149,3 +149,42 @@ class TestHonestThroughTheTestClass(LocalizerContractTests):
 def test_test_class_has_one_test_per_check():
     tests = sorted(n[len("test_"):] for n in dir(LocalizerContractTests) if n.startswith("test_"))
     assert tests == sorted(CHECKS)
+
+
+def test_unranked_candidates_fail_valid_pose_naming_the_rank():
+    class Unranked(L.NearestFrameLocalizer):
+        def last_candidates(self):
+            candidates = super().last_candidates()
+            return candidates[:2][::-1] + candidates[2:]
+
+    failed, message = failed_checks(Unranked)
+    assert failed == {"valid_pose"}
+    assert "rank 1 (score 0) comes after rank 0 (score 1)" in message, message
+
+
+def test_registry_validates_a_declared_test_config():
+    from locbench.errors import PluginError
+    from locbench.registry import Registry
+
+    registry = Registry()
+    registry.add_localizer("fine", L.NearestFrameLocalizer, L.NearestFrameConfig, test_config={"bins": 4})
+    assert registry.localizer("fine").test_config == {"bins": 4}
+    with pytest.raises(PluginError, match="test_config of method 'typo'.*unknown key 'binz'"):
+        registry.add_localizer("typo", L.NearestFrameLocalizer, L.NearestFrameConfig, test_config={"binz": 4})
+
+
+def test_check_registered_uses_the_test_config_and_overrides():
+    from locbench.registry import Registry
+    from locbench.testing import contract_for_registered
+
+    made = []
+
+    def factory(config):
+        made.append(config)
+        return L.NearestFrameLocalizer(config)
+
+    registry = Registry()
+    registry.add_localizer("nn", factory, L.NearestFrameConfig, test_config={"bins": 4, "max_range_m": 30.0})
+    with contract_for_registered("nn", registry, overrides={"bins": 8}) as contract:
+        assert contract.run("lifecycle").status == "passed"
+    assert (made[0].bins, made[0].max_range_m) == (8, 30.0)
