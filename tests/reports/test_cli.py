@@ -1,0 +1,80 @@
+"""`locbench report`, `compare` and `scale` through the main CLI's exit codes."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from locbench.cli import main
+
+from conftest import write_run
+
+
+@pytest.fixture
+def runs(tmp_path):
+    baseline = write_run(tmp_path / "baseline", calibration_seconds=0.02)
+    current = tmp_path / "current"
+    shutil.copytree(baseline, current)
+    return baseline, current
+
+
+def test_compare_passes_identical_runs_and_writes_markdown_and_json(runs, tmp_path, capsys):
+    code = main(["compare", str(runs[0]), str(runs[1]), "--out", str(tmp_path / "gate.md"),
+                 "--json", str(tmp_path / "gate.json")])
+    assert code == 0
+    assert "✅ PASS" in (tmp_path / "gate.md").read_text()
+    assert json.loads((tmp_path / "gate.json").read_text())["passed"] is True
+    assert "locbench gate" in capsys.readouterr().out
+
+
+def test_compare_fails_a_seeded_regression_with_exit_1(runs, tmp_path):
+    path = runs[1] / "results.json"
+    data = json.loads(path.read_text())
+    data["methods"]["vlad"]["summary"]["latency_ms"]["p50"] *= 2
+    path.write_text(json.dumps(data))
+    assert main(["compare", str(runs[0]), str(runs[1]), "--json", str(tmp_path / "gate.json")]) == 1
+    gate = json.loads((tmp_path / "gate.json").read_text())
+    assert [(c["method"], c["metric"]) for c in gate["checks"] if c["verdict"] == "regression"] == \
+        [("vlad", "latency p50 (ms)")]
+    # A looser latency limit lets the same pair pass.
+    assert main(["compare", str(runs[0]), str(runs[1]), "--max-latency-increase", "150%", "-q"]) == 0
+
+
+def test_compare_bad_input_is_exit_2(runs, tmp_path, capsys):
+    assert main(["compare", str(runs[0]), str(tmp_path / "nowhere")]) == 2
+    assert "nowhere" in capsys.readouterr().err
+    assert main(["compare", str(runs[0]), str(runs[1]), "--max-error-increase", "lots"]) == 2
+
+
+def test_report_rerenders_a_run(runs, capsys):
+    shutil.rmtree(runs[0] / "reports", ignore_errors=True)
+    assert main(["report", str(runs[0]), "--no-plots"]) == 0
+    assert (runs[0] / "reports" / "report.md").is_file()
+    assert (runs[0] / "reports" / "report.html").is_file()
+    assert "report.md" in capsys.readouterr().out
+
+
+def test_scale_command_with_fake_localizers(tmp_path, monkeypatch):
+    import locbench.plugins
+
+    from test_scale import FakeConfig, Regressor, Retrieval, make_dataset
+    from locbench.registry import Registry
+
+    registry = Registry()
+    registry.add_localizer("regressor", Regressor, FakeConfig)
+    registry.add_localizer("retrieval", Retrieval, FakeConfig)
+    registry.add_dataset("fake", lambda options: make_dataset())
+    monkeypatch.setattr(locbench.plugins, "get_registry", lambda: registry)
+    (tmp_path / "configs.yaml").write_text("retrieval: {weights_bytes: 0}\n")
+    code = main(["scale", "--methods", "regressor,retrieval", "--dataset", "fake", "--sizes", "40,80,160",
+                 "--queries", "3", "--repeats", "1", "--config", str(tmp_path / "configs.yaml"),
+                 "--out", str(tmp_path / "scale")])
+    assert code == 0
+    result = json.loads((tmp_path / "scale" / "scale.json").read_text())
+    assert result["methods"]["regressor"]["storage"]["complexity"] == "O(1)"
+    assert result["methods"]["retrieval"]["storage"]["complexity"] == "O(n)"  # no weights: pure database
+    assert (tmp_path / "scale" / "scale.png").is_file()
+    assert main(["scale", "--methods", "nope", "--dataset", "fake"]) == 2
+    assert main(["scale", "--methods", "regressor", "--dataset", "fake", "--sizes", "a,b"]) == 2
