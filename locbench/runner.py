@@ -87,6 +87,7 @@ class RunConfig(StrictModel):
     align: Literal["none", "se3"] = "none"  # SE(3) Umeyama alignment, for odometry-only comparisons
     cache_dir: str | None = None  # fit cache; default $LOCBENCH_CACHE_DIR or ~/.cache/locbench
     use_fit_cache: bool = True
+    isolate: bool = False  # run each method in its own process (crash- and hang-proof; exact peak memory)
     reports: bool = True
 
     def method_entries(self) -> list[MethodEntry]:
@@ -96,6 +97,14 @@ class RunConfig(StrictModel):
         if dupes:
             raise ConfigError(f"run config: method names must be unique, repeated: {', '.join(dupes)}")
         return entries
+
+
+def resolve_method(entry: MethodEntry, registry: Registry) -> tuple[LocalizerSpec, StrictModel]:
+    """The registered localizer of a method entry and its validated config: the model's defaults,
+    then `config_file`, then `config` overrides."""
+    spec = registry.localizer(entry.localizer_name)
+    values = load_yaml(entry.config_file) if entry.config_file else {}
+    return spec, spec.make_config(merge(values, entry.config), where=f"config of method {entry.name!r}")
 
 
 def load_run_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> RunConfig:
@@ -366,7 +375,7 @@ def _truncate(seq: Sequence, max_frames: int | None) -> Sequence:
 
 
 def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float | None,
-                 progress: bool = False, label: str = "") -> tuple[list[FrameRecord], dict[str, Any]]:
+                 progress: bool = False, label: str = "", on_frame=None) -> tuple[list[FrameRecord], dict[str, Any]]:
     """Localize every frame of one query sequence; never raises for a single frame's failure."""
     localizer.reset(sequence)
     gt = sequence.frame_poses if sequence.poses is not None else None
@@ -377,6 +386,8 @@ def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float |
 
         iterator = tqdm(iterator, desc=label or sequence.name, unit="scan", leave=False, file=sys.stderr)
     for i in iterator:
+        if on_frame is not None:
+            on_frame()
         timestamp = float(sequence.frame_timestamps[i])
         frame_index = int(sequence.indices[i])
         try:
@@ -540,12 +551,7 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
     the rest is computed."""
     say = echo or (lambda msg: log.info(msg))
     entries = config.method_entries()
-    specs = {e.name: registry.localizer(e.localizer_name) for e in entries}  # unknown names fail first
-    method_configs = {}
-    for e in entries:
-        values = load_yaml(e.config_file) if e.config_file else {}
-        method_configs[e.name] = specs[e.name].make_config(merge(values, e.config),
-                                                            where=f"config of method {e.name!r}")
+    resolved = {e.name: resolve_method(e, registry) for e in entries}  # bad names and configs fail first
     threads = apply_threads(config.threads)
     run_dir = Path(out_dir) if out_dir is not None else default_run_dir(config)
     if run_dir.exists() and any(run_dir.iterdir()) and not resume:
@@ -560,51 +566,18 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
 
     dataset = open_run_dataset(config, registry, progress)
     queries = [_truncate(s, config.max_query_frames) for s in dataset.split("query")]
-    cache_dir = cache_root(config)
 
     for entry in entries:
-        spec, method_config = specs[entry.name], method_configs[entry.name]
-        previous = folder.read_method(entry.name) if resume else None
-        todo = [q for q in queries if not (resume and previous and previous.get("status") == "ok"
-                                           and folder.has_sequence(entry.name, q.name))]
+        todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name))]
         if not todo:
             say(f"{entry.name}: all sequences done, kept")
             continue
-        say(f"{entry.name}: fitting on {len(dataset.split('map'))} map sequence(s)")
-        reset_peak_rss()
-        base_record = {"localizer": spec.name, "plugin": spec.plugin,
-                       "config": json.loads(method_config.model_dump_json()), "trains": None,
-                       "sequential": spec.sequential, "storage_bytes": None, "fit_seconds": None,
-                       "fit_cached": None, "peak_rss_bytes": None, "error": None}
-        try:
-            outcome = fit_or_load(spec, method_config, dataset, seed=config.seed, threads=threads,
-                                  device=config.device, registry=registry, cache_dir=cache_dir,
-                                  use_cache=config.use_fit_cache, progress=progress)
-            localizer = outcome.localizer
-            record = {**base_record, "trains": type(localizer).trains,
-                      "sequential": bool(type(localizer).sequential if spec.sequential is None else spec.sequential),
-                      "storage_bytes": int(localizer.storage_bytes()), "fit_seconds": outcome.fit_seconds,
-                      "fit_cached": outcome.cached, "fit_key": outcome.key}
-            say(f"{entry.name}: {'loaded from cache' if outcome.cached else 'fitted'} "
-                f"({outcome.fit_seconds:.1f} s fit), storage {record['storage_bytes']:,} bytes")
-            warm_up(localizer, todo[0], config.warmup_frames)
-            for seq in todo:
-                records, outputs = run_sequence(localizer, seq, timeout_s=config.frame_timeout_s,
-                                                progress=progress, label=f"{entry.name} {seq.name}")
-                extra = {k: v for k, v in outputs.items() if k.endswith("poses")}
-                folder.write_sequence(entry.name, seq.name, records, extra)
-                failed = sum(not r.ok for r in records)
-                say(f"{entry.name} {seq.name}: {len(records)} frames, {failed} failed")
-                folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()})
-                folder.write_results(build_results(folder, config, dataset, queries, entries))
-            folder.write_method(entry.name, {**record, "status": "ok", "peak_rss_bytes": peak_rss_bytes()})
-        except KeyboardInterrupt:
-            raise
-        except Exception as exc:  # a failing method is recorded; the others still run
-            say(f"{entry.name}: FAILED: {type(exc).__name__}: {exc}")
-            folder.write_method(entry.name, {**base_record, "status": "failed",
-                                             "error": "".join(traceback.format_exception(exc)),
-                                             "peak_rss_bytes": peak_rss_bytes()})
+        if config.isolate:
+            _run_method_isolated(config, entry, folder, resume=resume, progress=progress, say=say)
+        else:
+            spec, method_config = resolved[entry.name]
+            _run_method(config, entry, spec, method_config, dataset, queries, todo, folder, registry=registry,
+                        threads=threads, progress=progress, say=say)
         folder.write_results(build_results(folder, config, dataset, queries, entries))
 
     results = build_results(folder, config, dataset, queries, entries)
@@ -620,6 +593,115 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
             except Exception as exc:  # a report failure never loses the results
                 say(f"reports: FAILED ({type(exc).__name__}: {exc}); results.json is intact")
     return RunOutcome(run_dir, folder.read_results())
+
+
+def _run_method(config: RunConfig, entry: MethodEntry, spec: LocalizerSpec, method_config: StrictModel,
+                dataset: Dataset, queries: list[Sequence], todo: list[Sequence], folder: RunFolder, *,
+                registry: Registry, threads: int, progress: bool, say, on_frame=None) -> None:
+    """Fit (or load) one method and localize the query sequences in `todo`; record everything.
+
+    Never raises for a failure of the method: it is written to methods/<method>.json."""
+    say(f"{entry.name}: fitting on {len(dataset.split('map'))} map sequence(s)")
+    reset_peak_rss()
+    record = {"localizer": spec.name, "plugin": spec.plugin, "config": json.loads(method_config.model_dump_json()),
+              "trains": None, "sequential": spec.sequential, "storage_bytes": None, "fit_seconds": None,
+              "fit_cached": None, "peak_rss_bytes": None, "isolated": config.isolate, "error": None}
+    try:
+        outcome = fit_or_load(spec, method_config, dataset, seed=config.seed, threads=threads,
+                              device=config.device, registry=registry, cache_dir=cache_root(config),
+                              use_cache=config.use_fit_cache, progress=progress)
+        localizer = outcome.localizer
+        record.update({"trains": type(localizer).trains,
+                       "sequential": bool(type(localizer).sequential if spec.sequential is None else spec.sequential),
+                       "storage_bytes": int(localizer.storage_bytes()), "fit_seconds": outcome.fit_seconds,
+                       "fit_cached": outcome.cached, "fit_key": outcome.key})
+        say(f"{entry.name}: {'loaded from cache' if outcome.cached else 'fitted'} "
+            f"({outcome.fit_seconds:.1f} s fit), storage {record['storage_bytes']:,} bytes")
+        warm_up(localizer, todo[0], config.warmup_frames)
+        for seq in todo:
+            records, outputs = run_sequence(localizer, seq, timeout_s=config.frame_timeout_s, progress=progress,
+                                            label=f"{entry.name} {seq.name}", on_frame=on_frame)
+            extra = {k: v for k, v in outputs.items() if k.endswith("poses")}
+            folder.write_sequence(entry.name, seq.name, records, extra)
+            say(f"{entry.name} {seq.name}: {len(records)} frames, {sum(not r.ok for r in records)} failed")
+            folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()})
+            folder.write_results(build_results(folder, config, dataset, queries, config.method_entries()))
+        folder.write_method(entry.name, {**record, "status": "ok", "peak_rss_bytes": peak_rss_bytes()})
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a failing method is recorded; the others still run
+        say(f"{entry.name}: FAILED: {type(exc).__name__}: {exc}")
+        folder.write_method(entry.name, {**record, "status": "failed",
+                                         "error": "".join(traceback.format_exception(exc)),
+                                         "peak_rss_bytes": peak_rss_bytes()})
+
+
+def _isolated_worker(config_json: str, method: str, run_dir: str, resume: bool, progress: bool,
+                     heartbeat: str) -> None:
+    """Child-process body of an isolated method: rebuild the registry and dataset, run the method."""
+    from locbench.plugins import load_plugins
+
+    config = RunConfig.model_validate_json(config_json)
+    registry = load_plugins().registry
+    entry = {e.name: e for e in config.method_entries()}[method]
+    spec, method_config = resolve_method(entry, registry)
+    threads = apply_threads(config.threads)
+    dataset = open_run_dataset(config, registry, progress=False)
+    queries = [_truncate(q, config.max_query_frames) for q in dataset.split("query")]
+    folder = RunFolder(Path(run_dir))
+    todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name))]
+    beat = Path(heartbeat)
+
+    def on_frame() -> None:
+        beat.touch()
+
+    _run_method(config, entry, spec, method_config, dataset, queries, todo, folder, registry=registry,
+                threads=threads, progress=progress, say=lambda msg: print(msg, flush=True), on_frame=on_frame)
+
+
+def _run_method_isolated(config: RunConfig, entry: MethodEntry, folder: RunFolder, *, resume: bool,
+                         progress: bool, say) -> None:
+    """Run one method in a fresh process, so a crash or a hang in native code cannot take the run
+    down. A child that dies, or stops making progress for longer than frame_timeout_s while
+    localizing, is recorded as failed; sequences it finished are kept."""
+    import multiprocessing
+
+    heartbeat = folder.root / "methods" / f".{entry.name}.heartbeat"
+    heartbeat.parent.mkdir(parents=True, exist_ok=True)
+    heartbeat.unlink(missing_ok=True)
+    ctx = multiprocessing.get_context("spawn")
+    child = ctx.Process(target=_isolated_worker, name=f"locbench-{entry.name}",
+                        args=(config.model_dump_json(), entry.name, str(folder.root), resume, progress,
+                              str(heartbeat)))
+    child.start()
+    killed_for = None
+    try:
+        while child.is_alive():
+            child.join(timeout=0.5)
+            if config.frame_timeout_s and heartbeat.exists():
+                stale = time.time() - heartbeat.stat().st_mtime
+                if stale > config.frame_timeout_s + 5.0:
+                    killed_for = f"no progress for {stale:.0f} s (frame_timeout_s {config.frame_timeout_s:g})"
+                    child.kill()
+                    child.join()
+    except KeyboardInterrupt:
+        child.kill()
+        child.join()
+        raise
+    finally:
+        heartbeat.unlink(missing_ok=True)
+    if child.exitcode == 0 and killed_for is None:
+        return
+    if killed_for is None:
+        code = child.exitcode
+        killed_for = (f"process died with signal {signal.Signals(-code).name}" if code is not None and code < 0
+                      else f"process exited with code {code}")
+    say(f"{entry.name}: FAILED: {killed_for}")
+    previous = folder.read_method(entry.name) or {"localizer": entry.localizer_name, "sequential": False,
+                                                  "storage_bytes": None, "fit_seconds": None,
+                                                  "peak_rss_bytes": None, "trains": None}
+    folder.write_method(entry.name, {**previous, "status": "failed", "isolated": True,
+                                     "error": f"isolated process: {killed_for}"})
 
 
 def _link_latest(run_dir: Path) -> None:
@@ -639,10 +721,7 @@ def _link_latest(run_dir: Path) -> None:
 def fit_only(config: RunConfig, method: str, *, registry: Registry, progress: bool = True) -> FitOutcome:
     """Fit (or load) one method of the run config through the fit cache (`locbench train`)."""
     entries = {e.name: e for e in config.method_entries()}
-    entry = entries.get(method) or MethodEntry(name=method)
-    spec = registry.localizer(entry.localizer_name)
-    values = load_yaml(entry.config_file) if entry.config_file else {}
-    method_config = spec.make_config(merge(values, entry.config), where=f"config of method {entry.name!r}")
+    spec, method_config = resolve_method(entries.get(method) or MethodEntry(name=method), registry)
     threads = apply_threads(config.threads)
     dataset = open_run_dataset(config, registry, progress, require_query=False)
     return fit_or_load(spec, method_config, dataset, seed=config.seed, threads=threads, device=config.device,

@@ -1,0 +1,56 @@
+"""The CLI end to end on a plain-folder dataset the test writes: exit codes, run folder, show."""
+
+import json
+
+import numpy as np
+import pytest
+
+from locbench.cli import main
+from locbench.testing import tiny_dataset
+
+
+@pytest.fixture
+def folder_dataset(tmp_path, monkeypatch):
+    """Write the tiny dataset in the plain-folder layout: map/, query/ with .bin scans and poses."""
+    monkeypatch.setenv("LOCBENCH_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", "1")
+    root = tmp_path / "data"
+    tiny = tiny_dataset(0)
+    for name in ("map", "query"):
+        seq = tiny.sequences[name]
+        folder = root / name
+        folder.mkdir(parents=True)
+        for i in range(len(seq)):
+            seq[i].points.astype(np.float32).tofile(folder / f"{i:06d}.bin")
+        rows = [" ".join(f"{v:.9f}" for v in m[:3, :4].reshape(-1)) for m in seq.frame_poses]
+        (folder / "poses.txt").write_text("\n".join(rows) + "\n")
+    return root
+
+
+def test_run_show_and_exit_codes(folder_dataset, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", "--methods", "mean-pose", "--dataset", f"folder:{folder_dataset}", "--map", "map",
+                 "--query", "query", "--out", str(out)])
+    assert code == 0, capsys.readouterr()
+    results = json.loads((out / "results.json").read_text())
+    assert results["methods"]["mean-pose"]["summary"]["frames"] == 8
+    assert main(["show", str(out)]) == 0
+    assert "mean-pose" in capsys.readouterr().out
+
+
+def test_bad_usage_and_input_exit_2(folder_dataset, tmp_path, capsys):
+    assert main(["run", "--methods", "no-such-method", "--dataset", f"folder:{folder_dataset}"]) == 2
+    assert "valid methods" in capsys.readouterr().err
+    assert main(["run", "--methods", "mean-pose", "--dataset", f"folder:{folder_dataset}", "--query", "nope",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert main(["show", str(tmp_path)]) == 2
+    assert main(["run", "--no-such-flag"]) == 2
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("methods: [mean-pose]\nsede: 3\n")
+    assert main(["run", "--config", str(bad)]) == 2
+    assert "unknown key 'sede'" in capsys.readouterr().err
+
+
+def test_resume_needs_a_run_folder(tmp_path, capsys):
+    assert main(["run", "--resume", str(tmp_path)]) == 2
+    assert "no config.yaml" in capsys.readouterr().err
