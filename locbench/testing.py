@@ -722,3 +722,72 @@ class LocalizerContractTests:
 
     def test_bad_input(self) -> None:
         self._check("bad_input")
+
+
+# ---------------------------------------------------------------------------------------------
+# Hook reference (docs/plugins.md is checked against this by tests/contract/test_plugin_docs.py)
+# ---------------------------------------------------------------------------------------------
+
+HOOK_REFERENCE_START = "<!-- hook-reference:start (generated from locbench/hookspecs.py; do not edit) -->"
+HOOK_REFERENCE_END = "<!-- hook-reference:end -->"
+
+
+def hook_specs() -> dict[str, Callable]:
+    """The hook specifications of locbench.hookspecs, by name, in source order."""
+    from locbench import hookspecs
+
+    marker = f"{hookspecs.PROJECT}_spec"
+    found = [(name, fn) for name, fn in vars(hookspecs).items() if callable(fn) and hasattr(fn, marker)]
+    return dict(sorted(found, key=lambda item: item[1].__code__.co_firstlineno))
+
+
+def hook_doc_problems(fn: Callable) -> list[str]:
+    """What a hookspec's docstring lacks: a summary line, `:param NAME:` per argument, "Added in"."""
+    import inspect
+
+    doc = inspect.cleandoc(fn.__doc__ or "")
+    problems = [] if doc.split("\n", 1)[0].strip() else ["no docstring summary line"]
+    problems += [f"argument {arg!r} has no ':param {arg}:' line" for arg in inspect.signature(fn).parameters
+                 if f":param {arg}:" not in doc]
+    if "Added in locbench" not in doc:
+        problems.append("no 'Added in locbench X.Y' line")
+    return problems
+
+
+def _rst_to_markdown(text: str) -> str:
+    import re
+
+    text = re.sub(r"``([^`]+)``", r"`\1`", text)
+    text = re.sub(r"^:param (\w+):\s*", r"- `\1`: ", text, flags=re.MULTILINE)
+    return re.sub(r"\n(Added in [^\n]+)", r"\n\n*\1*", text)
+
+
+def hook_reference_markdown() -> str:
+    """The "Hook reference" section of docs/plugins.md, rendered from the hookspec docstrings."""
+    import inspect
+
+    parts = [HOOK_REFERENCE_START]
+    for name, fn in hook_specs().items():
+        doc = inspect.cleandoc(fn.__doc__ or "")
+        arguments = ", ".join(inspect.signature(fn).parameters)
+        parts.append(f"### `{name}({arguments})`\n\n{_rst_to_markdown(doc)}\n")
+    parts.append(HOOK_REFERENCE_END)
+    return "\n\n".join(parts).replace("\n\n\n", "\n\n")
+
+
+def update_hook_reference(path: str | Path) -> bool:
+    """Rewrite the generated section of `path` between the markers; True when it changed."""
+    path = Path(path)
+    text = path.read_text()
+    start, end = text.find(HOOK_REFERENCE_START), text.find(HOOK_REFERENCE_END)
+    if start < 0 or end < start:
+        raise ValueError(f"{path}: no hook-reference markers ({HOOK_REFERENCE_START!r} ... {HOOK_REFERENCE_END!r})")
+    new = text[:start] + hook_reference_markdown() + text[end + len(HOOK_REFERENCE_END):]
+    if new != text:
+        path.write_text(new)
+    return new != text
+
+
+if __name__ == "__main__":  # python -m locbench.testing [docs/plugins.md]: regenerate the hook reference
+    target = sys.argv[1] if len(sys.argv) > 1 else "docs/plugins.md"
+    print(f"{target}: {'updated' if update_hook_reference(target) else 'already in sync'}")
