@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-CALIBRATION_WORKLOAD = "numpy-mix-v1"  # change the name whenever the workload changes
+CALIBRATION_WORKLOAD = "numpy-mix-v2"  # change the name whenever the workload changes
 
 
 def workload_once() -> float:
@@ -22,7 +22,7 @@ def workload_once() -> float:
         a = a @ a.T
         a /= np.abs(a).max()
     values = np.sort(rng.random(100_000))
-    points = rng.standard_normal((600, 3))
+    points = rng.standard_normal((300, 3))
     distances = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(-1))
     waves = np.sin(np.linspace(0.0, 50.0, 200_000)) ** 2
     return float(a.sum() + values[::1000].sum() + distances.min(axis=1).sum() + waves.sum())
@@ -33,8 +33,8 @@ def calibration_workload(repeats: int = 5, budget_s: float = 0.4) -> dict:
     spent (about 0.1 s on an idle 2-core machine; the budget keeps it under 0.5 s under load).
 
     "seconds" is the fastest pass: for a fixed workload the minimum tracks the machine's speed
-    and is far steadier than the median under contention (seen here on 2 shared cores: medians
-    16-32 ms, minima 15.5-17 ms). Returns {"workload", "seconds", "median_seconds", "repeats"}."""
+    and is steadier than the median under contention (seen here on 2 shared cores at load ~5:
+    medians 22-43 ms, minima 13-21 ms over three calls). Returns {"workload", "seconds", "median_seconds", "repeats"}."""
     began = time.perf_counter()
     workload_once()
     times: list[float] = []

@@ -68,7 +68,7 @@ def format_percent(x: float | None) -> str:
 
 
 def method_kind(method: MethodResult) -> str:
-    return "sequential" if method.sequential else "single-shot"
+    return "sequential" if method.sequential else "single"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -194,10 +194,9 @@ def method_table(run: RunResults) -> Table:
     """Latency, rate, storage, fit time, memory and failures per method, single-shot first."""
     records = {r["method"]: r for r in method_data(run)}
     has_pr = any(r["place_recognition"] for r in records.values())
-    columns = ["Method", "Kind", "Latency p50", "Latency p95", "Hz", "Storage", "Fit", "Peak memory",
-               "Failed frames"]
+    columns = ["Method", "Kind", "p50 ms", "p95 ms", "Hz", "Storage", "Fit", "Peak RSS", "Failed"]
     if has_pr:
-        columns.append("PR recall@1")
+        columns.append("PR R@1")
     rows, separators = [], set()
     previous_kind = None
     for name in _ordered(run):
@@ -213,18 +212,20 @@ def method_table(run: RunResults) -> Table:
             rows.append(row)
             continue
         fit = "cached" if rec["fit_cached"] else format_seconds(rec["fit_seconds"])
-        row = [name, rec["kind"], format_number(rec["latency_p50_ms"], 1, " ms"),
-               format_number(rec["latency_p95_ms"], 1, " ms"), format_number(rec["hz"], 1),
+        row = [name, rec["kind"], format_number(rec["latency_p50_ms"], 1),
+               format_number(rec["latency_p95_ms"], 1), format_number(rec["hz"], 1),
                format_bytes(rec["storage_bytes"]), fit, format_bytes(rec["peak_rss_bytes"]),
                _failed_frames_cell(rec)]
         if has_pr:
             pr = rec["place_recognition"]
             row.append(format_percent(stat(pr, "recall@1")) if pr else "–")
         rows.append(row)
-    notes = ["Latency: wall time per localize() call; Hz = 1 / mean latency. Storage: what a "
-             "deployment ships (weights, database, map). Peak memory: peak RSS of the method's process."]
+    notes = ["p50/p95: latency of one localize() call (ms); Hz = 1 / mean latency. Storage: what a "
+             "deployment ships (weights, database, map). Peak RSS: peak memory of the method's process. "
+             "Failed: failed / query frames (most common reason)."]
     if has_pr:
-        notes.append("PR recall@1: the top retrieved map frame lies within the place-recognition radius.")
+        notes.append("PR R@1: place-recognition recall@1, the top retrieved map frame lies within the "
+                      "place-recognition radius.")
     return Table("Methods: time, storage, memory, failures", columns, rows, notes=notes,
                  separator_before=separators)
 
@@ -233,9 +234,9 @@ def recall_table(run: RunResults) -> Table:
     """Fraction of all query frames localized within each threshold (failed frames are misses)."""
     records = {r["method"]: r for r in method_data(run)}
     has_pr = any(r["place_recognition"] for r in records.values())
-    columns = ["Method", *[k.replace("m_", " m / ").replace("deg", "°") for k in RECALL_THRESHOLDS]]
+    columns = ["Method", *[k.replace("m_", "m/").replace("deg", "°") for k in RECALL_THRESHOLDS]]
     if has_pr:
-        columns += ["PR recall@1", "PR recall@1%"]
+        columns += ["PR R@1", "PR R@1%"]
     rows, emphasis = [], set()
     for name in _ordered(run):
         rec = records[name]
@@ -255,8 +256,11 @@ def recall_table(run: RunResults) -> Table:
             for r_index, name in enumerate(_ordered(run)):
                 if records[name]["status"] == "ok" and records[name]["recall"][key] == max(values):
                     emphasis.add((r_index, c_index))
-    return Table("Recall (fraction of query frames within the threshold)", columns, rows, emphasis,
-                 ["Failed frames count as misses. bold = highest."])
+    notes = ["Fraction of query frames within each translation/rotation threshold; failed frames "
+             "count as misses. bold = highest."]
+    if has_pr:
+        notes.append("PR R@1 / R@1%: place-recognition recall of the top 1 / top 1% retrieved map frames.")
+    return Table("Recall", columns, rows, emphasis, notes)
 
 
 def run_tables(run: RunResults) -> list[Table]:

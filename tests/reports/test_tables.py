@@ -46,10 +46,10 @@ def test_indoor_runs_report_the_median(tmp_path):
 def test_method_table_marks_failed_methods_and_shows_place_recognition(tmp_path):
     run = load_run(write_run(tmp_path / "r", failed_methods=("vlad",)))
     table = method_table(run)
-    assert "PR recall@1" not in table.columns  # only the failed vlad was a retrieval method
+    assert "PR R@1" not in table.columns  # only the failed vlad was a retrieval method
     rows = {row[0]: row for row in table.rows}
     assert rows["vlad"][2].startswith("failed: RuntimeError: out of memory")
-    assert rows["kiss"][1] == "sequential" and rows["pointloc"][1] == "single-shot"
+    assert rows["kiss"][1] == "sequential" and rows["pointloc"][1] == "single"
     assert rows["pointloc"][5] == "12.4 MiB"
     accuracy = accuracy_tables(run)[0]
     assert all(row[2] == "failed" for row in accuracy.rows)
@@ -57,7 +57,7 @@ def test_method_table_marks_failed_methods_and_shows_place_recognition(tmp_path)
 
 def test_recall_table_has_place_recognition_columns_when_present(run_dir):
     table = recall_table(load_run(run_dir))
-    assert table.columns[-2:] == ["PR recall@1", "PR recall@1%"]
+    assert table.columns[-2:] == ["PR R@1", "PR R@1%"]
     rows = {row[0]: row for row in table.rows}
     assert rows["vlad"][-2] == "60.0%" and rows["pointloc"][-2] == "–"
 
