@@ -229,6 +229,9 @@ def compare_runs(baseline: RunResults, current: RunResults, rules: GateRules | N
         elif not base.ok:
             comparison.checks.append(Check(name, "method", INFO, note="recovered (failed in the baseline)"))
         else:
+            if cur.status == "incomplete" and base.status != "incomplete":
+                comparison.checks.append(Check(name, "method", REGRESSION,
+                                               note="incomplete in the current run (query sequences missing)"))
             comparison.checks.extend(_compare_method(name, base, cur, rules, scale, statistic))
     return comparison
 

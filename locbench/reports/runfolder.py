@@ -65,7 +65,8 @@ class MethodResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        """Has results: "ok", or "incomplete" (some query sequences not run yet, e.g. mid-resume)."""
+        return self.status in ("ok", "incomplete")
 
 
 @dataclass

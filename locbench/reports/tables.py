@@ -153,7 +153,7 @@ def method_data(run: RunResults) -> list[dict[str, Any]]:
     """One plain-number record per method: latency, rate, storage, fit, memory, failures."""
     records = []
     for name, m in run.methods.items():
-        s = m.summary if m.ok else {}
+        s = m.summary if m.ok else {}  # "incomplete" methods keep the figures they have
         records.append({
             "method": name, "localizer": m.localizer, "kind": method_kind(m), "trains": m.trains,
             "status": m.status, "error": m.error,
@@ -204,7 +204,7 @@ def method_table(run: RunResults) -> Table:
         if previous_kind is not None and rec["kind"] != previous_kind:
             separators.add(len(rows))
         previous_kind = rec["kind"]
-        if rec["status"] != "ok":
+        if rec["status"] not in ("ok", "incomplete"):
             first_line = (rec["error"] or "").strip().splitlines()
             reason = first_line[-1][:80] if first_line else "no error text"
             row = [name, rec["kind"], f"failed: {reason}"] + ["–"] * (len(columns) - 3)
@@ -212,7 +212,8 @@ def method_table(run: RunResults) -> Table:
             rows.append(row)
             continue
         fit = "cached" if rec["fit_cached"] else format_seconds(rec["fit_seconds"])
-        row = [name, rec["kind"], format_number(rec["latency_p50_ms"], 1),
+        label = f"{name} (incomplete)" if rec["status"] == "incomplete" else name
+        row = [label, rec["kind"], format_number(rec["latency_p50_ms"], 1),
                format_number(rec["latency_p95_ms"], 1), format_number(rec["hz"], 1),
                format_bytes(rec["storage_bytes"]), fit, format_bytes(rec["peak_rss_bytes"]),
                _failed_frames_cell(rec)]
@@ -240,7 +241,7 @@ def recall_table(run: RunResults) -> Table:
     rows, emphasis = [], set()
     for name in _ordered(run):
         rec = records[name]
-        if rec["status"] != "ok":
+        if rec["status"] not in ("ok", "incomplete"):
             rows.append([name] + ["failed"] * (len(columns) - 1))
             continue
         row = [name, *[format_percent(rec["recall"][k]) for k in RECALL_THRESHOLDS]]
@@ -250,11 +251,11 @@ def recall_table(run: RunResults) -> Table:
                     if pr else ["–", "–"])
         rows.append(row)
     for c_index, key in enumerate(RECALL_THRESHOLDS, start=1):
-        values = [records[n]["recall"][key] for n in _ordered(run) if records[n]["status"] == "ok"]
+        values = [records[n]["recall"][key] for n in _ordered(run) if run.methods[n].ok]
         values = [v for v in values if v is not None]
         if len(rows) > 1 and values:
             for r_index, name in enumerate(_ordered(run)):
-                if records[name]["status"] == "ok" and records[name]["recall"][key] == max(values):
+                if run.methods[name].ok and records[name]["recall"][key] == max(values):
                     emphasis.add((r_index, c_index))
     notes = ["Fraction of query frames within each translation/rotation threshold; failed frames "
              "count as misses. bold = highest."]

@@ -159,3 +159,19 @@ def test_calibration_records_a_named_positive_time():
     assert record["workload"] == CALIBRATION_WORKLOAD
     assert 0 < record["seconds"] <= record["median_seconds"]
     assert 1 <= record["repeats"] <= 2
+
+
+def test_an_incomplete_current_run_is_a_regression_but_still_reported(pair):
+    def incomplete(data):
+        method = data["methods"]["pointloc"]
+        method["status"] = "incomplete"
+        del method["sequences"]["town/loop2"]
+
+    current = load_run(edit_results(pair[1], incomplete))
+    comparison = compare_runs(load_run(pair[0]), current)
+    assert [(c.method, c.metric) for c in comparison.regressions] == [("pointloc", "method")]
+    from locbench.reports.tables import accuracy_tables, method_table
+
+    single = accuracy_tables(current)[0]
+    assert single.rows[0][1] != "failed" and single.rows[1][1] == "–"
+    assert method_table(current).rows[0][0] == "pointloc (incomplete)"
