@@ -78,3 +78,25 @@ def test_scale_command_with_fake_localizers(tmp_path, monkeypatch):
     assert (tmp_path / "scale" / "scale.png").is_file()
     assert main(["scale", "--methods", "nope", "--dataset", "fake"]) == 2
     assert main(["scale", "--methods", "regressor", "--dataset", "fake", "--sizes", "a,b"]) == 2
+
+
+def test_ci_example_workflow_uses_real_compare_options():
+    import re
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[2]
+    workflow = root / "examples" / "ci-github-actions" / "locbench-gate.yml"
+    data = yaml.safe_load(workflow.read_text())
+    scripts = "\n".join(step.get("run", "") for step in data["jobs"]["gate"]["steps"])
+    compare_call = scripts[scripts.index("locbench compare"):].split("\n\n")[0]
+    used = set(re.findall(r"(--[a-z-]+)", compare_call.split("code=$?")[0]))
+    from locbench.reports.cli import compare_command
+    import inspect
+
+    declared = set()
+    for param in inspect.signature(compare_command).parameters.values():
+        default = param.default
+        declared.update(getattr(default, "param_decls", None) or [f"--{param.name.replace('_', '-')}"])
+    assert used and used <= declared, used - declared
