@@ -51,7 +51,8 @@ CHECKS: tuple[str, ...] = (
 
 DEFAULT_TOLERANCE_M = 1e-4     # translation difference accepted between "identical" answers
 DEFAULT_TOLERANCE_RAD = 1e-4   # rotation difference accepted between "identical" answers
-STORAGE_SLACK_BYTES = 4096     # file-format overhead (headers, JSON) storage_bytes may leave out
+STORAGE_SLACK_BYTES = 4096     # file-format overhead (headers, JSON, pickles) storage_bytes may
+STORAGE_SLACK_FRACTION = 0.05  # leave out: 4 KiB + 5 % of the saved bytes
 STORAGE_MAX_FACTOR = 64        # storage_bytes above 64 x the saved bytes + 1 MiB is implausible
 
 
@@ -131,26 +132,27 @@ def _make_sequence(name: str, poses: np.ndarray, world: np.ndarray, seed: int, s
 
 
 @functools.lru_cache(maxsize=8)
-def tiny_dataset(seed: int = 0, *, map_frames: int = 24, query_frames: int = 8,
+def tiny_dataset(seed: int = 0, *, map_frames: int = 16, query_frames: int = 8,
                  points_per_scan: int = 512, max_range: float = 20.0) -> Dataset:
-    """A few dozen deterministic scans of boxes and walls with known poses (numpy only, < 0.1 s).
+    """44 deterministic scans of boxes and walls with known poses (numpy only, well under a second).
 
-    Splits: map (`map`, a loop of radius 8 m), validation (`validation`, 4 frames) and query
-    (`query`, the same loop 0.3 m further out, half a step later). Points are (N, 4) float32 with
-    a random intensity column. Cached per arguments: treat it as read-only.
+    Splits: map = two traversals of a loop of radius 8 m (`map-a`, and `map-b` 0.2 m further out,
+    a quarter step later, so learned methods find positives across traversals), validation
+    (`validation`, 4 frames) and query (`query`, 0.3 m further out, half a step later). Points are
+    (N, 4) float32 with a random intensity column. Cached per arguments: treat it as read-only.
     """
     world = _world_points(seed, density=6.0)
     rng = np.random.default_rng([seed, 1])
-    map_poses = _loop_poses(map_frames, 8.0, 0.0, rng)
-    validation_poses = _loop_poses(4, 8.15, np.pi / map_frames, rng)
-    query_poses = _loop_poses(query_frames, 8.3, np.pi / map_frames, rng)
-    sequences = {
-        "map": _make_sequence("map", map_poses, world, seed, 1, points_per_scan, max_range),
-        "validation": _make_sequence("validation", validation_poses, world, seed, 2, points_per_scan, max_range),
-        "query": _make_sequence("query", query_poses, world, seed, 3, points_per_scan, max_range),
-    }
-    return Dataset("locbench-tiny", sequences, Splits(("map",), ("validation",), ("query",)),
-                   metadata={"environment": "outdoor", "recall_radius_m": 2.0, "seed": seed})
+    step = 2 * np.pi / map_frames
+    poses = {"map-a": _loop_poses(map_frames, 8.0, 0.0, rng),
+             "map-b": _loop_poses(map_frames, 8.2, step / 4, rng),
+             "validation": _loop_poses(4, 8.15, step / 3, rng),
+             "query": _loop_poses(query_frames, 8.3, step / 2, rng)}
+    sequences = {name: _make_sequence(name, p, world, seed, salt, points_per_scan, max_range)
+                 for salt, (name, p) in enumerate(poses.items(), start=1)}
+    return Dataset("locbench-tiny", sequences, Splits(("map-a", "map-b"), ("validation",), ("query",)),
+                   metadata={"environment": "outdoor", "recall_radius_m": 3.0, "positive_radius_m": 1.5,
+                             "negative_radius_m": 4.0, "seed": seed})
 
 
 def without_ground_truth(sequence: Sequence) -> Sequence:
@@ -554,11 +556,12 @@ class LocalizerContract:
             raise _CheckFailed(f"storage_bytes() returned {value!r} ({type(value).__name__}), not an int")
         value = int(value)
         saved_bytes = _directory_bytes(saved)
-        lower = saved_bytes - STORAGE_SLACK_BYTES
+        slack = STORAGE_SLACK_BYTES + int(STORAGE_SLACK_FRACTION * saved_bytes)
+        lower = saved_bytes - slack
         upper = STORAGE_MAX_FACTOR * saved_bytes + 2**20
         if value < 0 or value < lower:
             raise _CheckFailed(f"storage_bytes() is {value}, but save() wrote {saved_bytes} bytes; a "
-                               f"deployment needs at least the saved state (slack {STORAGE_SLACK_BYTES})")
+                               f"deployment needs at least the saved state (format overhead allowed: {slack} bytes)")
         if value > upper:
             raise _CheckFailed(f"storage_bytes() is {value}, implausibly more than the {saved_bytes} "
                                f"bytes save() wrote (limit {upper}); it should count the fitted state "

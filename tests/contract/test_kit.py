@@ -21,7 +21,8 @@ def failed_checks(factory, **options) -> tuple[set[str], str]:
 
 def test_tiny_dataset_is_deterministic_and_well_formed():
     a, b = tiny_dataset(seed=3), tiny_dataset.__wrapped__(seed=3)
-    assert set(a.sequences) == {"map", "validation", "query"}
+    assert set(a.sequences) == {"map-a", "map-b", "validation", "query"}
+    assert sum(len(s) for s in a.sequences.values()) == 44
     for name in a.sequences:
         for fa, fb in zip(a.sequences[name], b.sequences[name]):
             assert fa.points.dtype == np.float32 and fa.points.shape[1] == 4 and len(fa.points) > 100
@@ -37,7 +38,7 @@ def test_tiny_dataset_scans_are_in_the_sensor_frame():
     # two scans of nearby poses then overlap (nearest-neighbour distances of centimetres).
     from scipy.spatial import cKDTree
     dataset = tiny_dataset()
-    seq = dataset.sequences["map"]
+    seq = dataset.sequences["map-a"]
     world_a = seq[0].pose.transform_points(seq[0].points)
     world_b = seq[1].pose.transform_points(seq[1].points)
     assert np.all(world_a[:, 2] > -0.1)  # nothing below the ground plane

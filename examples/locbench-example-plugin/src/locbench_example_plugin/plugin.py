@@ -27,4 +27,4 @@ def make_example_tiny(options):
 def locbench_register_datasets(registry) -> None:
     registry.add_dataset(
         "example-tiny", make_example_tiny,
-        description="32 scans of boxes and walls on a loop (locbench.testing.tiny_dataset; example plugin)")
+        description="44 scans of boxes and walls on a loop (locbench.testing.tiny_dataset; example plugin)")
