@@ -316,28 +316,40 @@ def _seed_everything(seed: int) -> None:
 # ------------------------------------------------------------------------------------------
 # Per-frame execution
 # ------------------------------------------------------------------------------------------
-@contextlib.contextmanager
-def frame_deadline(seconds: float | None):
-    """Raise FrameTimeoutError in the main thread when a frame takes longer than `seconds`.
+class FrameDeadline:
+    """Per-frame time limit: raises FrameTimeoutError in the main thread when a localize() call
+    runs longer than `seconds`.
 
     Uses SIGALRM, so it interrupts Python code; native code that never returns to the interpreter
-    needs process isolation instead. A no-op off the main thread or without SIGALRM."""
-    usable = (seconds is not None and hasattr(signal, "setitimer")
-              and threading_is_main())
-    if not usable:
-        yield
-        return
+    needs process isolation (`isolate: true`). The handler is installed once per sequence and each
+    frame only arms and disarms the timer, outside the timed region. A no-op off the main thread,
+    without SIGALRM, or with seconds=None."""
 
-    def on_alarm(signum, frame):
-        raise FrameTimeoutError(f"frame exceeded the time limit of {seconds:g} s")
+    def __init__(self, seconds: float | None):
+        self.seconds = seconds
+        self.active = bool(seconds) and hasattr(signal, "setitimer") and threading_is_main()
+        self._previous = None
 
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
+    def _on_alarm(self, signum, frame):
+        raise FrameTimeoutError(f"frame exceeded the time limit of {self.seconds:g} s")
+
+    def __enter__(self) -> FrameDeadline:
+        if self.active:
+            self._previous = signal.signal(signal.SIGALRM, self._on_alarm)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.active:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self._previous)
+
+    def arm(self) -> None:
+        if self.active:
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+
+    def disarm(self) -> None:
+        if self.active:
+            signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 def threading_is_main() -> bool:
@@ -346,25 +358,30 @@ def threading_is_main() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def localize_frame(localizer: Localizer, cloud: PointCloud, timeout_s: float | None) -> tuple[np.ndarray | None, str, float]:
+def localize_frame(localizer: Localizer, cloud: PointCloud,
+                   deadline: FrameDeadline) -> tuple[np.ndarray | None, str, float]:
     """Run one timed localize() call. Returns (4x4 estimate or None, failure reason or '', ms)."""
-    start = time.perf_counter()
+    pose = None
     try:
-        with frame_deadline(timeout_s):
+        deadline.arm()
+        start = time.perf_counter()
+        try:
             pose = localizer.localize(cloud)
-        elapsed = (time.perf_counter() - start) * 1000.0
+        finally:
+            elapsed = (time.perf_counter() - start) * 1000.0
+            deadline.disarm()
     except FrameTimeoutError as exc:
-        return None, f"timeout: {exc}", (time.perf_counter() - start) * 1000.0
+        return None, f"timeout: {exc}", elapsed
     except LocbenchError as exc:
-        return None, f"{type(exc).__name__}: {exc}", (time.perf_counter() - start) * 1000.0
+        return None, f"{type(exc).__name__}: {exc}", elapsed
     except Exception as exc:  # a bug in a localizer fails this frame, not the run
-        return None, f"crash: {type(exc).__name__}: {exc}", (time.perf_counter() - start) * 1000.0
+        return None, f"crash: {type(exc).__name__}: {exc}", elapsed
     if not isinstance(pose, Pose):
         return None, f"invalid pose: localize returned {type(pose).__name__}, not Pose", elapsed
     problem = pose_problem(pose.matrix)
     if problem:
         return None, f"invalid pose: {problem}", elapsed
-    return pose.matrix.copy(), "", elapsed
+    return np.array(pose.matrix), "", elapsed
 
 
 def _truncate(seq: Sequence, max_frames: int | None) -> Sequence:
@@ -379,12 +396,25 @@ def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float |
     """Localize every frame of one query sequence; never raises for a single frame's failure."""
     localizer.reset(sequence)
     gt = sequence.frame_poses if sequence.poses is not None else None
-    records: list[FrameRecord] = []
     iterator = range(len(sequence))
     if progress:
         from tqdm import tqdm
 
         iterator = tqdm(iterator, desc=label or sequence.name, unit="scan", leave=False, file=sys.stderr)
+    deadline = FrameDeadline(timeout_s)
+    with deadline:
+        records = _localize_all(localizer, sequence, iterator, gt, deadline, on_frame)
+    try:
+        outputs = dict(localizer.sequence_outputs())
+    except Exception as exc:
+        log.warning("sequence_outputs() of %s failed: %s", label, exc)
+        outputs = {}
+    return records, outputs
+
+
+def _localize_all(localizer: Localizer, sequence: Sequence, iterator, gt: np.ndarray | None,
+                  deadline: FrameDeadline, on_frame) -> list[FrameRecord]:
+    records: list[FrameRecord] = []
     for i in iterator:
         if on_frame is not None:
             on_frame()
@@ -396,7 +426,7 @@ def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float |
             records.append(FrameRecord(frame_index, timestamp, "failed", f"bad input: {exc}", float("nan"),
                                        None, gt[i] if gt is not None else None))
             continue
-        est, reason, ms = localize_frame(localizer, frame.cloud, timeout_s)
+        est, reason, ms = localize_frame(localizer, frame.cloud, deadline)
         try:
             diagnostics = dict(localizer.frame_diagnostics())
         except Exception:  # diagnostics are optional extras; never fail a frame on them
@@ -410,12 +440,7 @@ def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float |
             candidates = None
         records.append(FrameRecord(frame_index, timestamp, "ok" if est is not None else "failed", reason, ms,
                                    est, gt[i] if gt is not None else None, diagnostics, candidates))
-    try:
-        outputs = dict(localizer.sequence_outputs())
-    except Exception as exc:
-        log.warning("sequence_outputs() of %s failed: %s", label, exc)
-        outputs = {}
-    return records, outputs
+    return records
 
 
 def warm_up(localizer: Localizer, sequence: Sequence, frames: int) -> None:

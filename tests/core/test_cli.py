@@ -16,8 +16,7 @@ def folder_dataset(tmp_path, monkeypatch):
     monkeypatch.setenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", "1")
     root = tmp_path / "data"
     tiny = tiny_dataset(0)
-    for name in ("map", "query"):
-        seq = tiny.sequences[name]
+    for name, seq in (("map", tiny.split("map")[0]), ("query", tiny.split("query")[0])):
         folder = root / name
         folder.mkdir(parents=True)
         for i in range(len(seq)):

@@ -71,7 +71,8 @@ def two_query_dataset(options=None) -> Dataset:
     tiny = tiny_dataset(0)
     seqs = dict(tiny.sequences)
     seqs["query2"] = tiny.sequences["query"].subset(np.arange(6), name="query2")
-    return Dataset("tiny2", seqs, Splits(("map",), ("validation",), ("query", "query2")), dict(tiny.metadata))
+    return Dataset("tiny2", seqs, Splits(tiny.splits.map, tiny.splits.validation, ("query", "query2")),
+                   dict(tiny.metadata))
 
 
 @pytest.fixture
@@ -122,7 +123,8 @@ def test_run_writes_the_documented_folder(tmp_path, registry):
 def test_mean_pose_answers_the_mean_map_position(tmp_path, registry):
     outcome = run_benchmark(config(tmp_path, ["mean-pose"]), registry=registry, out_dir=tmp_path / "r", progress=False)
     records = RunFolder(outcome.run_dir).read_sequence("mean-pose", "query")
-    map_mean = tiny_dataset(0).sequences["map"].frame_poses[:, :3, 3].mean(axis=0)
+    tiny = tiny_dataset(0)
+    map_mean = np.concatenate([s.frame_poses for s in tiny.split("map")])[:, :3, 3].mean(axis=0)
     np.testing.assert_allclose(records[0].est[:3, 3], map_mean, atol=1e-6)
 
 
