@@ -53,6 +53,7 @@ def cached_world(world: str, size: str, params: dict[str, Any], seed: int,
     root.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{world}-{size}-{key}-", dir=root))
     try:
+        tmp.chmod(0o755)  # mkdtemp makes it private; the cache is meant to be shared read-only
         generate(tmp)
         manifest = {"generator_version": GENERATOR_VERSION, "world": world, "size": size,
                     "seed": int(seed), "key": key, "params": params}
