@@ -10,16 +10,21 @@ For the simulated town, ask the dataset for more traversals instead
 (`--dataset-option traversals=40`): it generates real additional drives through the same town.
 
 Latency at a size = median over `repeats` passes over the same `queries` scans (each localize()
-call timed on its own, after one untimed warm-up pass). Growth is judged by the slope s of a
+call timed on its own, after one untimed warm-up pass). All sizes of a method are fitted first and
+then timed round-robin (pass 1 at every size, pass 2 at every size, ...), so load from other
+processes falls on every size alike. Growth is judged by the slope s of a
 least-squares line through (log n, log y) and an affine fit y = a + b n:
     s >= 1.25                              superlinear
     0.75 <= s < 1.25                       O(n)
-    s < 0.75, and the affine fit has b > 0, fits better than y = a + b ln n, and grows by at
-    least 20 % over the measured range     O(n) + constant  (linear growth on a fixed cost, e.g.
+    s < 0.75, and the affine fit has b > 0, R^2 >= 0.8, fits better than y = a + b ln n, and
+    grows by at least 20 % over the measured range
+                                           O(n) + constant  (linear growth on a fixed cost, e.g.
                                            network weights plus a descriptor database)
+    otherwise, when s - 2 SE(s) < 0.1 (growth not distinguishable from flat; SE is the slope's
+    standard error, so noisy latencies are not called growth)
+                                           O(1)
     0.35 <= s < 0.75                       sublinear
     0.1 <= s < 0.35                        O(log n)
-    s < 0.1                                O(1)
 These name what was measured over the range of sizes given, not an asymptotic proof.
 """
 
@@ -45,6 +50,7 @@ SCALE_VERSION = 1
 DEFAULT_SIZES = (250, 500, 1000, 2000)
 SLOPE_O1, SLOPE_LOG, SLOPE_SUBLINEAR, SLOPE_SUPERLINEAR = 0.1, 0.35, 0.75, 1.25
 AFFINE_MIN_GROWTH = 0.2
+AFFINE_MIN_R2 = 0.8
 TILE_POINT_NOISE_M = 0.01
 
 
@@ -60,27 +66,37 @@ def classify_growth(sizes: list[float], values: list[float]) -> dict[str, Any]:
     if len(n) < 2 or np.ptp(n) == 0:
         return {"slope": None, "complexity": "unknown", "points": int(len(n)),
                 "note": "need at least two map sizes with positive values"}
-    slope = float(np.polyfit(np.log(n), np.log(y), 1)[0])
+    log_n, log_y = np.log(n), np.log(y)
+    slope, intercept = (float(v) for v in np.polyfit(log_n, log_y, 1))
+    stderr = 0.0
+    if len(n) > 2:
+        residual = log_y - (intercept + slope * log_n)
+        stderr = float(np.sqrt(np.sum(residual ** 2) / (len(n) - 2) / np.sum((log_n - log_n.mean()) ** 2)))
     b, a = np.polyfit(n, y, 1)
-    b_log, a_log = np.polyfit(np.log(n), y, 1)
+    b_log, a_log = np.polyfit(log_n, y, 1)
     rss_linear = float(np.sum((y - (a + b * n)) ** 2))
-    rss_log = float(np.sum((y - (a_log + b_log * np.log(n))) ** 2))
+    rss_log = float(np.sum((y - (a_log + b_log * log_n)) ** 2))
+    total = float(np.sum((y - y.mean()) ** 2))
+    r2_linear = 1.0 - rss_linear / total if total > 0 else 1.0
     y_low = max(a + b * n.min(), 1e-300)
     growth = float(b * (n.max() - n.min()) / y_low)
     if slope >= SLOPE_SUPERLINEAR:
         complexity = "superlinear"
     elif slope >= SLOPE_SUBLINEAR:
         complexity = "O(n)"
-    elif b > 0 and len(n) >= 3 and rss_linear < rss_log and growth >= AFFINE_MIN_GROWTH:
+    elif (b > 0 and len(n) >= 3 and r2_linear >= AFFINE_MIN_R2 and rss_linear < rss_log
+          and growth >= AFFINE_MIN_GROWTH):
         complexity = "O(n) + constant"
+    elif slope - 2 * stderr < SLOPE_O1:
+        complexity = "O(1)"
     elif slope >= SLOPE_LOG:
         complexity = "sublinear"
     elif slope >= SLOPE_O1:
         complexity = "O(log n)"
     else:
         complexity = "O(1)"
-    return {"slope": slope, "complexity": complexity, "points": int(len(n)),
-            "affine": {"intercept": float(a), "per_1000_frames": float(b * 1000)},
+    return {"slope": slope, "slope_stderr": stderr, "complexity": complexity, "points": int(len(n)),
+            "affine": {"intercept": float(a), "per_1000_frames": float(b * 1000), "r2": r2_linear},
             "growth_over_range": growth}
 
 
@@ -149,20 +165,18 @@ class ScaleOptions:
     threads: int | None = None
 
 
-def _time_queries(localizer, clouds: list[PointCloud], sequence: Sequence, repeats: int,
-                  clock: Callable[[], float]) -> tuple[list[float], int]:
+def _time_pass(localizer, clouds: list[PointCloud], sequence: Sequence,
+               clock: Callable[[], float]) -> tuple[list[float], int]:
+    """One pass over the query scans: per-call latencies (ms) and the number of failed calls."""
     latencies, failures = [], 0
-    for rep in range(repeats + 1):  # pass 0 is an untimed warm-up
-        localizer.reset(sequence)
-        for cloud in clouds:
-            start = clock()
-            try:
-                localizer.localize(cloud)
-            except LocalizerError:
-                failures += rep > 0
-            elapsed_ms = (clock() - start) * 1000.0
-            if rep > 0:
-                latencies.append(elapsed_ms)
+    localizer.reset(sequence)
+    for cloud in clouds:
+        start = clock()
+        try:
+            localizer.localize(cloud)
+        except LocalizerError:
+            failures += 1
+        latencies.append((clock() - start) * 1000.0)
     return latencies, failures
 
 
@@ -190,7 +204,8 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
         "dataset": dataset.name, "sizes": sizes, "queries": len(clouds), "query_sequence": query_seq.name,
         "repeats": options.repeats, "calibration": calibration_workload(), "map_source": {}, "methods": {},
         "rules": {"slope_o1": SLOPE_O1, "slope_log": SLOPE_LOG, "slope_sublinear": SLOPE_SUBLINEAR,
-                  "slope_superlinear": SLOPE_SUPERLINEAR, "affine_min_growth": AFFINE_MIN_GROWTH},
+                  "slope_superlinear": SLOPE_SUPERLINEAR, "affine_min_growth": AFFINE_MIN_GROWTH,
+                  "affine_min_r2": AFFINE_MIN_R2},
     }
     maps = {}
     for size in sizes:
@@ -201,6 +216,7 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
     try:
         for name, spec in specs.items():
             entry: dict[str, Any] = {"points": []}
+            fitted: dict[int, Any] = {}
             for size in sizes:
                 point: dict[str, Any] = {"map_frames": size}
                 try:
@@ -215,15 +231,37 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
                     localizer.fit(maps[size], context)
                     point["fit_seconds"] = time.perf_counter() - start
                     point["storage_bytes"] = int(localizer.storage_bytes())
-                    latencies, failures = _time_queries(localizer, clouds, query_seq, options.repeats, clock)
-                    point.update(status="ok", latency_ms_median=float(np.median(latencies)),
-                                 latency_ms_p90=float(np.percentile(latencies, 90)), failed_queries=failures)
-                    say(f"{name} @ {size} map frames: {point['latency_ms_median']:.2f} ms median, "
-                        f"{point['storage_bytes']:,} bytes")
+                    _time_pass(localizer, clouds, query_seq, clock)  # untimed warm-up
+                    fitted[size] = localizer
+                    point["status"] = "ok"
                 except Exception as exc:  # one failing size must not lose the others
                     point.update(status="failed", error=f"{type(exc).__name__}: {exc}")
                     say(f"{name} @ {size} map frames: FAILED ({type(exc).__name__}: {exc})")
                 entry["points"].append(point)
+            # Timed passes go round-robin over the sizes, so a burst of load from other processes
+            # falls on every size alike instead of bending the curve.
+            samples: dict[int, list[float]] = {size: [] for size in fitted}
+            failures = {size: 0 for size in fitted}
+            for _ in range(options.repeats):
+                for size, localizer in list(fitted.items()):
+                    try:
+                        latencies, failed = _time_pass(localizer, clouds, query_seq, clock)
+                    except Exception as exc:
+                        point = next(p for p in entry["points"] if p["map_frames"] == size)
+                        point.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+                        del fitted[size]
+                        continue
+                    samples[size].extend(latencies)
+                    failures[size] += failed
+            for point in entry["points"]:
+                size = point["map_frames"]
+                if point["status"] == "ok" and samples.get(size):
+                    point.update(latency_ms_median=float(np.median(samples[size])),
+                                 latency_ms_p90=float(np.percentile(samples[size], 90)),
+                                 failed_queries=failures[size])
+                    say(f"{name} @ {size} map frames: {point['latency_ms_median']:.2f} ms median, "
+                        f"{point['storage_bytes']:,} bytes, fit {point['fit_seconds']:.1f} s")
+            fitted.clear()
             ok = [p for p in entry["points"] if p["status"] == "ok"]
             entry["latency"] = classify_growth([p["map_frames"] for p in ok], [p["latency_ms_median"] for p in ok])
             entry["storage"] = classify_growth([p["map_frames"] for p in ok], [p["storage_bytes"] for p in ok])
@@ -252,15 +290,20 @@ def scale_markdown(result: dict[str, Any]) -> str:
         ok = [p for p in entry["points"] if p["status"] == "ok"]
         lat_values = ", ".join(f"{p['latency_ms_median']:.2f}" for p in ok) or "–"
         sto_values = ", ".join(format_bytes(p["storage_bytes"]) for p in ok) or "–"
-        fmt = (lambda s: "–" if s is None else f"{s:.2f}")
-        lines.append(f"| {name} | {fmt(lat['slope'])} | {lat['complexity']} | {fmt(sto['slope'])} | "
+        def fmt(fit):
+            if fit.get("slope") is None:
+                return "–"
+            return f"{fit['slope']:.2f} ± {fit.get('slope_stderr', 0.0):.2f}"
+
+        lines.append(f"| {name} | {fmt(lat)} | {lat['complexity']} | {fmt(sto)} | "
                      f"{sto['complexity']} | {lat_values} | {sto_values} |")
         failed = [p for p in entry["points"] if p["status"] != "ok"]
         for p in failed:
             lines.append(f"| {name} @ {p['map_frames']} | | failed: {p.get('error', '')[:100]} | | | | |")
-    lines += ["", "_Slope of log y on log n: < 0.1 O(1), < 0.35 O(log n), < 0.75 sublinear, < 1.25 O(n), "
-              "else superlinear; 'O(n) + constant' when an affine fit beats a logarithmic one and grows "
-              "by at least 20 % over the range._"]
+    lines += ["", "_Slope s of log y on log n: < 0.1 O(1), < 0.35 O(log n), < 0.75 sublinear, < 1.25 O(n), "
+              "else superlinear; 'O(n) + constant' when an affine fit (R² >= 0.8) beats a logarithmic one "
+              "and grows by at least 20 % over the range; O(1) as well when s - 2 SE(s) < 0.1 (growth not "
+              "distinguishable from noise)._"]
     return "\n".join(lines) + "\n"
 
 

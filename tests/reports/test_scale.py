@@ -146,3 +146,10 @@ def test_study_finds_flat_regressor_and_linear_retrieval(registry, tmp_path):
 def test_unknown_method_fails_before_any_fit(registry):
     with pytest.raises(UnknownNameError):
         run_scaling_study(make_dataset(), ["regressor", "nope"], registry, clock=CLOCK)
+
+
+def test_noisy_flat_latency_is_not_called_growth():
+    sizes = [250, 500, 1000, 2000]
+    noisy = classify_growth(sizes, [116.7, 127.3, 88.9, 170.9])  # measured icp medians, shared CPU
+    assert noisy["complexity"] == "O(1)" and noisy["slope_stderr"] > 0.05
+    assert classify_growth(sizes, [10.0, 10.9, 11.8, 12.8])["complexity"] == "O(log n)"
