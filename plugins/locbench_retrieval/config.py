@@ -24,8 +24,9 @@ class ScanContextConfig(StrictModel):
         None, gt=0, description="grid radius (m); null: 80 m (published) outdoors, indoors the 99th percentile "
                                 "of map points' horizontal range")
     sensor_height_m: float = Field(2.0, ge=0, description="added to z so that ground cells are > 0")
-    ring_key_candidates: int = Field(10, ge=1, description="ring-key KD-tree neighbours re-ranked "
-                                                           "by the full Scan Context distance")
+    ring_key_candidates: int = Field(10, ge=1, description="least ring-key KD-tree neighbours "
+                                     "re-ranked by Scan Context distance (the pool grows to the "
+                                     "candidate count recall needs: max(25, 1 % of the map))")
     yaw_refinement: bool = Field(True, description="parabolic sub-sector refinement of the yaw")
     pose_from: PoseFrom = "top1"
     combine_k: int = Field(3, ge=1, description="candidates combined when pose_from=weighted_topk")
@@ -60,10 +61,11 @@ class VladConfig(StrictModel):
     views_per_place: int = Field(2, ge=2, description="scans per place (from different traversals)")
     learning_rate: float = Field(1e-3, gt=0)
     weight_decay: float = Field(0.0, ge=0)
-    max_steps: int = Field(600, ge=0, description="optimizer steps at most")
-    max_train_seconds: float = Field(240.0, gt=0, description="wall-clock training budget (s)")
-    train_points: int | None = Field(None, ge=64, description="points per scan while training; "
-                                                              "null: num_points")
+    max_steps: int = Field(2000, ge=0, description="optimizer steps at most")
+    max_train_seconds: float = Field(300.0, gt=0, description="wall-clock training budget (s)")
+    train_points: int | None = Field(1024, ge=64, description="points per scan while training (a "
+                                                              "fresh subset of the num_points sample "
+                                                              "each step); null: num_points")
     augment_yaw_deg: float = Field(0.0, ge=0, le=180, description="random yaw (+-deg) while training")
     mixed_precision: Literal["auto", "off", "bf16"] = Field(
         "auto", description="bf16 autocast (auto: on CUDA and on CPUs with AMX/avx512-bf16)")

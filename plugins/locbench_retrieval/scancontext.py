@@ -153,9 +153,10 @@ class ScanContextLocalizer(Localizer):
     def candidates(self, cloud: PointCloud | np.ndarray, k: int | None = None) -> list[Candidate]:
         """Ranked pose hypotheses, best first. k=None: what recall needs (required_candidate_count).
 
-        The top `ring_key_candidates` ring-key neighbours are re-ranked by Scan Context distance
-        and come first (the published method); further neighbours, up to k, follow in their own
-        Scan Context order. Each candidate's pose is T_world_map @ Rz(yaw offset)."""
+        The max(k, ring_key_candidates) nearest ring keys are re-ranked by Scan Context distance
+        and the best k returned, sorted by that distance. (The published method re-ranks 10; the
+        pool grows to the k that recall@1% needs, so the top-1 is chosen among at least as many.)
+        Each candidate's pose is T_world_map @ Rz(yaw offset)."""
         database = self._require_database()
         cfg = self.config
         points = cloud.points if isinstance(cloud, PointCloud) else cloud
@@ -173,9 +174,7 @@ class ScanContextLocalizer(Localizer):
         indices = indices[0]
         distances = shift_distances(descriptor, database.extras["scan_context"][indices])
         minimum, shift = best_shift(distances, cfg.yaw_refinement)
-        head = min(cfg.ring_key_candidates, len(indices))
-        order = np.concatenate([np.argsort(minimum[:head], kind="stable"),
-                                head + np.argsort(minimum[head:], kind="stable")])[:want]
+        order = np.argsort(minimum, kind="stable")[:want]
         sector_rad = 2 * math.pi / cfg.num_sectors
         result = []
         for i in order:

@@ -87,8 +87,8 @@ def test_candidates_are_ranked_and_sized_for_recall(fitted, world):
     pose = fitted.localize(cloud)
     candidates = fitted.last_candidates()
     assert len(candidates) == required_candidate_count(len(fitted.database)) == 25
-    head = [c.score for c in candidates[:fitted.config.ring_key_candidates]]
-    assert head == sorted(head)
+    scores = [c.score for c in candidates]
+    assert scores == sorted(scores)
     np.testing.assert_allclose(pose.matrix, candidates[0].pose.matrix)
     few = fitted.candidates(cloud, 3)
     assert len(few) == 3 and few[0].map_index == candidates[0].map_index
