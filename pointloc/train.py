@@ -1,0 +1,400 @@
+"""Training PointLoc: Adam, learnable-weight L1 loss, validation-based model selection, resume,
+per-epoch CSV (and TensorBoard when installed), DistributedDataParallel under torchrun.
+
+Files written into the work directory:
+- `model.pt`: the selected model (best validation score; the last epoch without validation):
+  config, float32 weights, translation mean/std, epoch, versions. What a deployment ships.
+- `last.pt`: everything to resume (model, loss weights, optimizer, scheduler, epoch, best so far).
+- `metrics.csv`: one row per epoch; `tensorboard/` when tensorboard is installed.
+
+Command line (also under `torchrun --nproc_per_node K`; gloo on CPU, nccl on CUDA):
+    python -m pointloc.train --train train.npz [--val val.npz] --out DIR [--config cfg.yaml]
+                             [--set key=value ...]
+with npz files holding `points` [M, P, 3] float32 and `poses` [M, 4, 4] (T_world_sensor).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+
+from pointloc.checkpoint import load_checkpoint, save_checkpoint
+from pointloc.config import PointLocConfig, load_config
+from pointloc.data import (PoseNormalizer, ScanSet, inference_sample, pose_errors,
+                           rotations_to_log_quaternions, sample_points)
+from pointloc.errors import PointLocInputError
+from pointloc.inference import autocast, model_payload, resolve_device
+from pointloc.losses import PoseLoss
+from pointloc.model import build_model
+
+logger = logging.getLogger("pointloc")
+
+# Config keys that may change between a run and its resumption without invalidating last.pt.
+RESUMABLE_CHANGES = {"epochs", "progress", "threads", "device", "validate_every", "checkpoint_every"}
+METRIC_FIELDS = ["epoch", "train_loss", "train_t_l1", "train_q_l1", "beta", "gamma", "lr",
+                 "val_t_mean_m", "val_t_median_m", "val_r_mean_deg", "val_r_median_deg",
+                 "val_score", "best", "seconds"]
+
+
+@dataclass
+class TrainResult:
+    model_path: Path
+    best_epoch: int
+    best_score: float | None
+    history: list[dict[str, Any]] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+class _TrainStep(nn.Module):
+    """Network + loss in one module, so DDP all-reduces the loss weights' gradients too."""
+
+    def __init__(self, net: nn.Module, loss: PoseLoss, device: torch.device, precision: str):
+        super().__init__()
+        self.net = net
+        self.loss = loss
+        self.device = device
+        self.precision = precision
+
+    def forward(self, xyz, geometry, t_true, q_true):
+        with autocast(self.device, self.precision):
+            t_pred, q_pred = self.net(xyz, geometry)
+        loss, parts = self.loss(t_pred, q_pred, t_true, q_true)
+        return loss, torch.tensor([parts["t_l1"], parts["q_l1"]])
+
+
+def _distributed() -> tuple[int, int]:
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def _comparable(config_dict: dict) -> dict:
+    return {k: v for k, v in config_dict.items() if k not in RESUMABLE_CHANGES}
+
+
+def _lr_factor(config: PointLocConfig) -> Callable[[int], float]:
+    if config.lr_schedule == "constant":
+        return lambda epoch: 1.0
+    return lambda epoch: 0.5 * (1.0 + math.cos(math.pi * min(epoch, config.epochs) / config.epochs))
+
+
+def mean_pose_errors(train_poses: np.ndarray, val_poses: np.ndarray) -> tuple[float, float]:
+    """Mean t (m) / r (deg) errors of always answering the training mean pose (the yardstick)."""
+    log_q = rotations_to_log_quaternions(train_poses[:, :3, :3]).mean(axis=0, keepdims=True)
+    mean_pose = PoseNormalizer(np.zeros(3), np.ones(3)).decode(
+        train_poses[:, :3, 3].mean(axis=0, keepdims=True), log_q)
+    t_err, r_err = pose_errors(np.repeat(mean_pose, len(val_poses), axis=0), val_poses)
+    return float(t_err.mean()), float(r_err.mean())
+
+
+def predict_scans(net: nn.Module, scans: list[np.ndarray], normalizer: PoseNormalizer,
+                  config: PointLocConfig, device: torch.device, batch_size: int) -> np.ndarray:
+    """Inference-time sampling and prediction for a list of scans -> poses [M, 4, 4]."""
+    was_training = net.training
+    net.eval()
+    out = []
+    with torch.inference_mode():
+        for start in range(0, len(scans), batch_size):
+            xyz = np.stack([inference_sample(s, config.num_points) for s in scans[start:start + batch_size]])
+            x = torch.from_numpy(xyz).to(device)
+            geometry = net.geometry(x)
+            with autocast(device, config.precision):
+                t, q = net(x, geometry)
+            out.append(normalizer.decode(t.float().cpu().numpy(), q.float().cpu().numpy()))
+    net.train(was_training)
+    return np.concatenate(out)
+
+
+def _pools(scans: ScanSet, config: PointLocConfig) -> list[np.ndarray]:
+    """Per-scan resampling pools of pool_factor * num_points points (seeded)."""
+    size = int(round(config.pool_factor * config.num_points))
+    pools = []
+    for i, points in enumerate(scans.points):
+        if points.shape[0] <= size:
+            pools.append(np.ascontiguousarray(points[:, :3], dtype=np.float32))
+        else:
+            pools.append(sample_points(points, size, np.random.default_rng([config.seed, 7, i])))
+    return pools
+
+
+def _epoch_batch(pools: list[np.ndarray], indices: np.ndarray, config: PointLocConfig,
+                 epoch: int) -> np.ndarray:
+    draw = epoch if config.resample_each_epoch else 0
+    batch = []
+    for i in indices:
+        rng = np.random.default_rng([config.seed, draw, int(i)])
+        xyz = sample_points(pools[i], config.num_points, rng)
+        if config.jitter_m > 0:
+            xyz = xyz + rng.normal(0.0, config.jitter_m, xyz.shape).astype(np.float32)
+        batch.append(xyz)
+    return np.stack(batch)
+
+
+class _TensorBoard:
+    """SummaryWriter when tensorboard is installed; otherwise does nothing."""
+
+    def __init__(self, directory: Path, enabled: bool):
+        self.writer = None
+        if enabled:
+            try:
+                from torch.utils.tensorboard import SummaryWriter  # noqa: PLC0415
+
+                self.writer = SummaryWriter(str(directory))
+            except Exception:  # tensorboard not installed
+                self.writer = None
+
+    def log(self, row: dict[str, Any]) -> None:
+        if self.writer is None:
+            return
+        for key, value in row.items():
+            if key != "epoch" and isinstance(value, (int, float)) and value == value:
+                self.writer.add_scalar(key, value, row["epoch"])
+        self.writer.flush()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
+def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
+          work_dir: str | Path, *, device: str | None = None, resume: bool = True,
+          rank_weights_dir: str | Path | None = None) -> TrainResult:
+    """Train (or resume training) and return where the selected model was written.
+
+    device overrides config.device when given and not 'auto'. Under torch.distributed each rank
+    trains on its shard of every epoch; rank 0 validates and writes files.
+    `rank_weights_dir`: every rank also saves its final weights there (replica checks).
+    """
+    started = time.perf_counter()
+    work_dir = Path(work_dir)
+    work_dir.mkdir(parents=True, exist_ok=True)
+    rank, world = _distributed()
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    requested = device if device not in (None, "auto") else config.device
+    dev = resolve_device(requested)
+    if world > 1 and dev.type == "cuda" and dev.index is None:
+        dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
+    if config.max_train_scans and len(train_set) > config.max_train_scans:
+        keep = np.linspace(0, len(train_set) - 1, config.max_train_scans).round().astype(int)
+        train_set = ScanSet([train_set.points[i] for i in keep], train_set.poses[keep])
+
+    torch.manual_seed(config.seed)
+    np.random.seed(config.seed % (2 ** 32))
+    normalizer = PoseNormalizer.fit(train_set.poses, config.standardize_translation)
+    t_targets, q_targets = normalizer.encode(train_set.poses)
+    net = build_model(config).to(dev)
+    loss_fn = PoseLoss(config.beta0, config.gamma0, config.learn_loss_weights).to(dev)
+    step_module: nn.Module = _TrainStep(net, loss_fn, dev, config.precision)
+    optimizer = torch.optim.Adam([p for p in step_module.parameters() if p.requires_grad],
+                                 lr=config.learning_rate, betas=tuple(config.adam_betas),
+                                 weight_decay=config.weight_decay)
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _lr_factor(config))
+
+    start_epoch, best_epoch, best_score = 0, -1, None
+    last_path, model_path, csv_path = work_dir / "last.pt", work_dir / "model.pt", work_dir / "metrics.csv"
+    config_dict = config.model_dump(mode="json")
+    if resume and last_path.exists():
+        state = load_checkpoint(last_path)
+        if _comparable(state["config"]) == _comparable(config_dict):
+            step_module.load_state_dict(state["train_state"])
+            optimizer.load_state_dict(state["optimizer"])
+            scheduler.load_state_dict(state["scheduler"])
+            start_epoch, best_epoch, best_score = state["epoch"] + 1, state["best_epoch"], state["best_score"]
+            torch.set_rng_state(state["torch_rng"])
+            if rank == 0:
+                logger.info("resuming from %s at epoch %d", last_path, start_epoch)
+        elif rank == 0:
+            logger.warning("%s was written with another config; starting afresh", last_path)
+    if world > 1:
+        step_module = nn.parallel.DistributedDataParallel(
+            step_module, device_ids=[dev.index] if dev.type == "cuda" else None)
+
+    history = _read_history(csv_path, start_epoch) if rank == 0 else []
+    if rank == 0:
+        _write_history(csv_path, history)
+    tensorboard = _TensorBoard(work_dir / "tensorboard", rank == 0)
+    baseline = mean_pose_errors(train_set.poses, val_set.poses) if val_set is not None else None
+    pools = _pools(train_set, config)
+    val_scans = list(val_set.points) if val_set is not None else []
+
+    per_rank = len(train_set) // world
+    steps_per_epoch = sum(1 for s in range(0, per_rank, config.batch_size)
+                          if min(config.batch_size, per_rank - s) >= 2)
+    if steps_per_epoch == 0:
+        raise PointLocInputError(f"{len(train_set)} training scans over {world} process(es) leave "
+                                 "no batch of at least 2 scans (BatchNorm needs 2)")
+    progress = _progress(config, rank, config.epochs * steps_per_epoch, start_epoch * steps_per_epoch)
+    net.train()
+    for epoch in range(start_epoch, config.epochs):
+        epoch_start = time.perf_counter()
+        order = np.random.default_rng([config.seed, 1000 + epoch]).permutation(len(train_set))
+        mine = order[: per_rank * world][rank::world]
+        sums = np.zeros(3)
+        steps = 0
+        for start in range(0, len(mine), config.batch_size):
+            indices = mine[start:start + config.batch_size]
+            if len(indices) < 2:
+                continue  # BatchNorm cannot train on one sample
+            x = torch.from_numpy(_epoch_batch(pools, indices, config, epoch)).to(dev)
+            geometry = net.geometry(x)
+            t_true = torch.from_numpy(t_targets[indices]).to(dev)
+            q_true = torch.from_numpy(q_targets[indices]).to(dev)
+            loss, parts = step_module(x, geometry, t_true, q_true)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if config.grad_clip_norm:
+                nn.utils.clip_grad_norm_(step_module.parameters(), config.grad_clip_norm)
+            optimizer.step()
+            sums += [float(loss.detach()), float(parts[0]), float(parts[1])]
+            steps += 1
+            progress.update(1)
+            progress.set_postfix(epoch=epoch, loss=f"{float(loss.detach()):.3f}")
+        lr = optimizer.param_groups[0]["lr"]
+        scheduler.step()
+
+        row: dict[str, Any] = {"epoch": epoch, "train_loss": sums[0] / steps, "train_t_l1": sums[1] / steps,
+                               "train_q_l1": sums[2] / steps, "beta": float(loss_fn.beta.detach()),
+                               "gamma": float(loss_fn.gamma.detach()), "lr": lr}
+        if rank == 0:
+            last_epoch = epoch == config.epochs - 1
+            improved = False
+            if val_set is not None and ((epoch + 1) % config.validate_every == 0 or last_epoch):
+                poses = predict_scans(net, val_scans, normalizer, config, dev, max(config.batch_size, 8))
+                t_err, r_err = pose_errors(poses, val_set.poses)
+                stat = np.mean if config.selection_statistic == "mean" else np.median
+                # Errors relative to the mean-pose yardstick, so metres and degrees weigh alike.
+                score = float(stat(t_err) / max(baseline[0], 1e-9) + stat(r_err) / max(baseline[1], 1e-9))
+                row.update(val_t_mean_m=float(t_err.mean()), val_t_median_m=float(np.median(t_err)),
+                           val_r_mean_deg=float(r_err.mean()), val_r_median_deg=float(np.median(r_err)),
+                           val_score=score)
+                improved = best_score is None or score < best_score
+            elif val_set is None:
+                improved = last_epoch
+            if improved:
+                best_epoch, best_score = epoch, row.get("val_score")
+                save_checkpoint(model_path, model_payload(net, config, normalizer, epoch=epoch,
+                                                          val_score=best_score))
+            row.update(best=int(improved), seconds=time.perf_counter() - epoch_start)
+            history.append(row)
+            _append_history(csv_path, row)
+            tensorboard.log(row)
+            if (epoch + 1) % config.checkpoint_every == 0 or last_epoch:
+                save_checkpoint(last_path, dict(
+                    config=config_dict, train_state=_unwrap(step_module).state_dict(),
+                    optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), epoch=epoch,
+                    best_epoch=best_epoch, best_score=best_score, torch_rng=torch.get_rng_state(),
+                    normalizer=normalizer.to_dict()))
+            logger.info("epoch %d/%d loss %.4f%s (%.1f s)", epoch + 1, config.epochs, row["train_loss"],
+                        f" val t {row['val_t_mean_m']:.3f} m r {row['val_r_mean_deg']:.2f} deg"
+                        if "val_t_mean_m" in row else "", row["seconds"])
+    progress.close()
+    tensorboard.close()
+    if rank_weights_dir is not None:
+        Path(rank_weights_dir).mkdir(parents=True, exist_ok=True)
+        torch.save(_unwrap(step_module).state_dict(), Path(rank_weights_dir) / f"rank{rank}.pt")
+    if world > 1:
+        dist.barrier()
+    return TrainResult(model_path, best_epoch, best_score, history, time.perf_counter() - started)
+
+
+def _unwrap(module: nn.Module) -> nn.Module:
+    return module.module if isinstance(module, nn.parallel.DistributedDataParallel) else module
+
+
+def _progress(config: PointLocConfig, rank: int, total: int, initial: int):
+    from tqdm.auto import tqdm  # noqa: PLC0415
+
+    return tqdm(total=total, initial=initial, desc="pointloc training", unit="batch",
+                disable=not config.progress or rank != 0, dynamic_ncols=True)
+
+
+def _read_history(path: Path, before_epoch: int) -> list[dict[str, Any]]:
+    """Rows of an earlier run's metrics.csv for epochs < before_epoch (resume drops the rest)."""
+    if before_epoch == 0 or not path.exists():
+        return []
+    with path.open(newline="") as handle:
+        rows = [dict(r) for r in csv.DictReader(handle)]
+    kept = []
+    for r in rows:
+        if int(r["epoch"]) < before_epoch:
+            kept.append({k: (float(v) if k != "epoch" and v not in ("", None) else v) for k, v in r.items()})
+            kept[-1]["epoch"] = int(r["epoch"])
+    return kept
+
+
+def _write_history(path: Path, rows: list[dict[str, Any]]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k, "") for k in METRIC_FIELDS})
+    os.replace(tmp, path)
+
+
+def _append_history(path: Path, row: dict[str, Any]) -> None:
+    with path.open("a", newline="") as handle:
+        csv.DictWriter(handle, fieldnames=METRIC_FIELDS, extrasaction="ignore").writerow(
+            {k: row.get(k, "") for k in METRIC_FIELDS})
+
+
+def _parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    import yaml  # noqa: PLC0415
+
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep:
+            raise SystemExit(f"--set expects key=value, got {pair!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pointloc.train", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--train", required=True, type=Path, help="npz with points, poses")
+    parser.add_argument("--val", type=Path, help="npz for model selection (never the test split)")
+    parser.add_argument("--out", required=True, type=Path, help="work directory")
+    parser.add_argument("--config", type=Path, help="YAML config (keys of PointLocConfig)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--no-resume", action="store_true")
+    parser.add_argument("--rank-weights-dir", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1:
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        if backend == "nccl":
+            torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
+        dist.init_process_group(backend=backend)
+    try:
+        config = load_config(args.config, **_parse_overrides(args.set))
+        result = train(config, ScanSet.load_npz(args.train),
+                       ScanSet.load_npz(args.val) if args.val else None, args.out,
+                       resume=not args.no_resume, rank_weights_dir=args.rank_weights_dir)
+        if _distributed()[0] == 0:
+            print(f"model: {result.model_path} (epoch {result.best_epoch}, score {result.best_score})")
+    finally:
+        if world > 1 and dist.is_initialized():
+            dist.destroy_process_group()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
