@@ -73,15 +73,15 @@ def shift_distances(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     num_sectors = query.shape[-1]
     q_unit, q_nonempty = _unit_columns(query.astype(np.float64))
     c_unit, c_nonempty = _unit_columns(candidates.astype(np.float64))
-    # similarity[k, j, l] = cos(query column j, candidate k column l)
-    similarity = np.einsum("rj,krl->kjl", q_unit, c_unit)
-    j = np.arange(num_sectors)
-    shifted = (j[None, :] + j[:, None]) % num_sectors  # [n, j] -> candidate column j + n
-    summed = similarity[:, j[None, :], shifted].sum(axis=2)  # (K, S)
-    counts = (q_nonempty[None, None, :] & c_nonempty[:, shifted]).sum(axis=2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        distance = np.where(counts > 0, 1.0 - summed / np.maximum(counts, 1), 1.0)
-    return distance
+    # Circular cross-correlation along the sectors by FFT (exact to ~1e-15; O(K R S log S)):
+    # summed[k, n] = sum_j q_unit[:, j] . c_unit[k][:, (j + n) mod S]
+    spectrum = np.einsum("rf,krf->kf", np.conj(np.fft.rfft(q_unit, axis=-1)), np.fft.rfft(c_unit, axis=-1))
+    summed = np.fft.irfft(spectrum, n=num_sectors, axis=-1)
+    # counts[k, n] = number of columns j non-empty in the query and in candidate column j + n
+    counts = np.rint(np.fft.irfft(np.conj(np.fft.rfft(q_nonempty.astype(np.float64)))[None]
+                                  * np.fft.rfft(c_nonempty.astype(np.float64), axis=-1),
+                                  n=num_sectors, axis=-1))
+    return np.where(counts > 0, 1.0 - summed / np.maximum(counts, 1.0), 1.0)
 
 
 def best_shift(distances: np.ndarray, refine: bool) -> tuple[np.ndarray, np.ndarray]:

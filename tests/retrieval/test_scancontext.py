@@ -143,3 +143,19 @@ def test_indoor_range_comes_from_the_map(tmp_path):
     loc.fit([seq], FitContext(work_dir=tmp_path))
     assert 2.0 < loc.max_range_m < 4.5
     assert isinstance(loc.localize(seq[2].cloud), Pose)
+
+
+def test_shift_distances_match_a_direct_loop():
+    rng = np.random.default_rng(4)
+    query = rng.random((5, 12)) * (rng.random((1, 12)) > 0.3)  # some empty columns
+    candidates = rng.random((3, 5, 12)) * (rng.random((3, 1, 12)) > 0.3)
+    got = shift_distances(query, candidates)
+    for k in range(3):
+        for n in range(12):
+            cosines = []
+            for j in range(12):
+                a, b = query[:, j], candidates[k][:, (j + n) % 12]
+                if np.linalg.norm(a) > 0 and np.linalg.norm(b) > 0:
+                    cosines.append(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
+            expected = 1.0 - np.mean(cosines) if cosines else 1.0
+            assert got[k, n] == pytest.approx(expected, abs=1e-9)
