@@ -1,0 +1,84 @@
+"""Config models of the ICP localizers (pydantic only; safe to import anywhere).
+
+Distances are metres, angles degrees unless a name says otherwise. Resolution fields left at None
+are chosen at fit time from the dataset's environment (see `ENVIRONMENT_DEFAULTS`) and stored with
+the fitted state, so one config runs on a city loop and in a 5 m room.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import Field
+
+from locbench.config import StrictModel
+
+
+class StageConfig(StrictModel):
+    """One coarse-to-fine ICP pass; the lengths are multiples of the resolved `scan_voxel_m`."""
+
+    voxel_scale: float = Field(2.0, gt=0, description="VGICP voxel size / scan_voxel_m")
+    max_correspondence_scale: float = Field(4.0, gt=0, description="max pairing distance / scan_voxel_m")
+    max_iterations: int = Field(20, ge=1)
+
+
+# Outdoor: 32-beam city scans, metres of structure; indoor: a few-metre room, centimetres.
+ENVIRONMENT_DEFAULTS: dict[str, dict[str, float]] = {
+    "outdoor": {"map_voxel_m": 0.25, "scan_voxel_m": 0.5, "max_range_m": 80.0},
+    "indoor": {"map_voxel_m": 0.03, "scan_voxel_m": 0.06, "max_range_m": 15.0},
+}
+
+
+def default_stages() -> list[StageConfig]:
+    return [
+        StageConfig(voxel_scale=4.0, max_correspondence_scale=8.0, max_iterations=15),
+        StageConfig(voxel_scale=2.0, max_correspondence_scale=3.0, max_iterations=20),
+        StageConfig(voxel_scale=1.0, max_correspondence_scale=1.5, max_iterations=20),
+    ]
+
+
+def default_tracking_stages() -> list[StageConfig]:
+    return [
+        StageConfig(voxel_scale=2.0, max_correspondence_scale=3.0, max_iterations=20),
+        StageConfig(voxel_scale=1.0, max_correspondence_scale=1.5, max_iterations=20),
+    ]
+
+
+class IcpConfig(StrictModel):
+    """Single-shot scan-to-map ICP seeded by a retrieval localizer's candidate poses."""
+
+    registration: Literal["VGICP", "GICP"] = Field(
+        "VGICP", description="small_gicp algorithm; VGICP is the faster one (benchmarks/classical_icp.py)")
+    map_voxel_m: float | None = Field(None, gt=0, description="map voxel size; None: from environment")
+    scan_voxel_m: float | None = Field(None, gt=0, description="query scan voxel size; None: from environment")
+    max_range_m: float | None = Field(None, gt=0, description="scan points farther than this are dropped")
+    map_frame_stride: int = Field(1, ge=1, description="use every k-th map frame for the map")
+    stages: list[StageConfig] = Field(default_factory=default_stages)
+    covariance_neighbors: int = Field(20, ge=5)
+    inlier_scale: float = Field(1.0, gt=0, description="inlier distance / scan_voxel_m for the fitness")
+    min_fitness: float = Field(0.5, ge=0, le=1, description="below this inlier ratio a frame is "
+                               "marked not converged")
+    accept_fitness: float | None = Field(0.9, ge=0, le=1, description="stop trying candidates once one "
+                                         "reaches this inlier ratio; None: try all")
+    reject_below_fitness: float | None = Field(None, ge=0, le=1, description="raise LocalizerError "
+                                               "instead of answering when the best fitness is below")
+    min_scan_points: int = Field(50, ge=3, description="fewer downsampled points: LocalizerError")
+    retrieval_method: str = Field("scancontext", description="registry name of the guess provider")
+    retrieval_config: dict[str, Any] = Field(default_factory=dict)
+    num_candidates: int = Field(5, ge=1, description="retrieval candidates refined per frame")
+    num_threads: int = Field(1, ge=1, description="small_gicp threads; 1 is deterministic")
+
+    def resolved(self, environment: str) -> dict[str, float]:
+        """map_voxel_m, scan_voxel_m, max_range_m with None replaced by the environment default."""
+        defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])
+        return {key: float(getattr(self, key) if getattr(self, key) is not None else defaults[key])
+                for key in ("map_voxel_m", "scan_voxel_m", "max_range_m")}
+
+
+class IcpTrackingConfig(IcpConfig):
+    """Sequential ICP: previous estimate + constant velocity, global re-initialisation on low fitness."""
+
+    tracking_stages: list[StageConfig] = Field(default_factory=default_tracking_stages)
+    reinit_fitness: float = Field(0.6, ge=0, le=1, description="tracking result below this inlier "
+                                  "ratio (or not converged) triggers a global re-initialisation")
+    constant_velocity: bool = Field(True, description="predict with the last inter-frame motion")
