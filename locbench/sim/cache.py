@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 CACHE_ENV = "LOCBENCH_CACHE_DIR"
-GENERATOR_VERSION = "1"  # bump when the output of any world generator changes
+GENERATOR_VERSION = "2"  # bump when the output of any world generator changes
 MANIFEST = "generator.json"
 
 

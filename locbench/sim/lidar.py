@@ -71,18 +71,20 @@ class MeshScene:
 
     def cast(self, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cast (R, 6) float32 rays (origin, unit direction). Returns hit distance (R,) (inf on a
-        miss), albedo (R,) and unit surface normal (R, 3)."""
+        miss), geometry id (R,) (look up reflectivity with `albedo_of`) and unit surface normal (R, 3)."""
         import open3d as o3d
 
         n = len(rays)
         if self.empty:
-            return np.full(n, np.inf, np.float32), np.zeros(n, np.float32), np.zeros((n, 3), np.float32)
+            return (np.full(n, np.inf, np.float32), np.zeros(n, np.int64),
+                    np.zeros((n, 3), np.float32))
         out = self.scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays)))
-        t_hit = out["t_hit"].numpy()
-        ids = out["geometry_ids"].numpy().astype(np.int64)
-        hit = np.isfinite(t_hit)
-        albedo = np.where(hit, self._lut[np.where(hit, ids, len(self._lut) - 1)], 0.0)
-        return t_hit, albedo.astype(np.float32), out["primitive_normals"].numpy()
+        return (out["t_hit"].numpy().copy(), out["geometry_ids"].numpy().astype(np.int64),
+                out["primitive_normals"].numpy().copy())
+
+    def albedo_of(self, geometry_ids: np.ndarray) -> np.ndarray:
+        """Reflectivity of hit geometry ids (valid ids only)."""
+        return self._lut[np.clip(geometry_ids, 0, len(self._lut) - 1)]
 
 
 def dynamic_ray_mask(pose: np.ndarray, lidar: LidarModel, centers_xy: np.ndarray,
@@ -116,19 +118,22 @@ def simulate_scan(pose: np.ndarray, lidar: LidarModel, directions: np.ndarray,
     rays = np.empty((len(directions), 6), dtype=np.float32)
     rays[:, :3] = pose[:3, 3]
     rays[:, 3:] = world_dirs
-    best_t, best_albedo, best_normal = scenes[0].cast(rays)
+    best_t, ids, best_normal = scenes[0].cast(rays)
+    source = np.zeros(len(rays), dtype=np.int8)
     extra = [(s, None) for s in scenes[1:]]
     if dynamic is not None and not dynamic.empty:
         sel = np.nonzero(dynamic_rays)[0] if dynamic_rays is not None else None
         extra.append((dynamic, sel))
-    for scene, sel in extra:
-        t_hit, albedo, normal = scene.cast(rays if sel is None else rays[sel])
+    all_scenes = [scenes[0]] + [s for s, _ in extra]
+    for number, (scene, sel) in enumerate(extra, start=1):
+        t_hit, hit_ids, normal = scene.cast(rays if sel is None else rays[sel])
         idx = np.arange(len(rays)) if sel is None else sel
         closer = t_hit < best_t[idx]
         chosen = idx[closer]
         best_t[chosen] = t_hit[closer]
-        best_albedo[chosen] = albedo[closer]
+        ids[chosen] = hit_ids[closer]
         best_normal[chosen] = normal[closer]
+        source[chosen] = number
     hit = np.nonzero(np.isfinite(best_t) & (best_t >= lidar.min_range_m) & (best_t <= lidar.max_range_m))[0]
     cos_incidence = np.abs(np.einsum("ij,ij->i", best_normal[hit], world_dirs[hit]))
     keep = cos_incidence > 0.02
@@ -140,6 +145,10 @@ def simulate_scan(pose: np.ndarray, lidar: LidarModel, directions: np.ndarray,
         r = r + rng.normal(0.0, effects.range_noise_m, size=r.shape).astype(np.float32)
     out = np.empty((len(hit), 4), dtype=np.float32)
     out[:, :3] = directions[hit] * r[:, None]
-    intensity = best_albedo[hit] * (0.3 + 0.7 * cos_incidence) * np.exp(-r / 150.0)
+    albedo = np.empty(len(hit), dtype=np.float32)
+    for number, scene in enumerate(all_scenes):
+        mine = source[hit] == number
+        albedo[mine] = scene.albedo_of(ids[hit[mine]])
+    intensity = albedo * (0.3 + 0.7 * cos_incidence) * np.exp(-r / 150.0)
     out[:, 3] = np.clip(intensity + rng.normal(0.0, 0.02, size=r.shape), 0.0, 1.0)
     return out

@@ -41,7 +41,8 @@ class TownParams(StrictModel):
     sensor_height_m: float = Field(1.8, ge=0.5, le=4.0)
     frame_rate_hz: float = Field(10.0, gt=0)
     keep_every: int = Field(1, ge=1, description="keep every k-th frame of the 10 Hz sensor")
-    speed_mps: tuple[float, float] = (14.0, 18.0)
+    min_spacing_m: float = Field(1.2, ge=0, description="drop frames closer than this to the last kept")
+    speed_mps: tuple[float, float] = (17.0, 21.0)
     route_start_m: float = 0.0
     route_length_m: float | None = Field(None, gt=0, description="None: one full loop")
     lateral_jitter_m: float = 0.8
@@ -59,7 +60,7 @@ class TownParams(StrictModel):
 SIZES: dict[str, dict[str, Any]] = {
     # 9 traversals of the first 150 m (one corner), every 3rd frame (~4.5 m apart), 600 azimuth steps.
     "quick": {"azimuth_steps": 600, "keep_every": 3, "route_length_m": 150.0},
-    # 9 full loops of ~600 m, a scan every ~1.4 m, 1800 azimuth steps.
+    # 9 full loops of ~570 m, a scan every ~1.6 m, 1800 azimuth steps.
     "default": {},
 }
 
@@ -321,6 +322,24 @@ def add_person(builder: M.MeshBuilder, xy, height: float = 1.75) -> None:
     builder.add(*M.blob((xy[0], xy[1], height - 0.12), (0.12, 0.12, 0.14)))
 
 
+_PERSON_BODY = M.cylinder((0.0, 0.0), 0.22, 0.0, 1.0, sides=6)
+_PERSON_HEAD = M.blob((0.0, 0.0, 0.0), (0.12, 0.12, 0.14))
+
+
+def people_mesh(xy: np.ndarray, heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pedestrians at xy (K, 2) with heights (K,) m, as one mesh (same shapes as add_person)."""
+    bv, bt = _PERSON_BODY
+    hv, ht = _PERSON_HEAD
+    verts, tris, base = [], [], 0
+    for (x, y), h in zip(xy, heights):
+        body = bv * np.array([1.0, 1.0, h - 0.27]) + np.array([x, y, 0.0])
+        head = hv + np.array([x, y, h - 0.12])
+        verts += [body, head]
+        tris += [bt + base, ht + base + len(bv)]
+        base += len(bv) + len(hv)
+    return np.concatenate(verts).astype(np.float32), np.concatenate(tris).astype(np.uint32)
+
+
 # --------------------------------------------------------------------------------------------
 # Traversals
 
@@ -357,7 +376,12 @@ def plan_traversal(town: Town, params: TownParams, rng: np.random.Generator) -> 
             break
         s_list.append(s + v * dt)
     s_all = np.asarray(s_list)
-    keep = np.arange(0, len(s_all), params.keep_every)
+    keep, last = [], -np.inf
+    for k in range(0, len(s_all), params.keep_every):
+        if s_all[k] - last >= params.min_spacing_m:
+            keep.append(k)
+            last = s_all[k]
+    keep = np.asarray(keep)
     s_all, times = s_all[keep], keep * dt
     p, _, nrm, heading = route.at(s_all)
     lateral = lane + smooth_noise(rng, s_all, params.lateral_jitter_m * 0.5, (60, 200))
@@ -389,27 +413,28 @@ class _Movers:
     def meshes(self, t: float, sensor_xy: np.ndarray, radius: float):
         """(meshes by class, bounding-circle centres (K, 2), radii (K,)) of the movers near the sensor."""
         route = self.town.route
-        cars, people = M.MeshBuilder(), M.MeshBuilder()
-        centers, radii = [], []
-        for s0, v, lateral, length, width, height in self.cars:
-            s = s0 + v * t
-            p, _, nrm, heading = route.at(np.array([s]))
-            c = p[0] + nrm[0] * lateral
-            if np.linalg.norm(c - sensor_xy) < radius:
-                add_car(cars, c, heading[0] + np.pi, length, width, height)
-                centers.append(c)
-                radii.append(0.5 * np.hypot(length, width))
-        for s0, v, lateral, height in self.people:
-            c = route.offset_point(s0 + v * t, lateral)
-            if np.linalg.norm(c - sensor_xy) < radius:
-                add_person(people, c, height)
-                centers.append(c)
-                radii.append(0.3)
-        out = {}
-        if len(cars):
-            out["moving-car"] = cars.arrays()
-        if len(people):
-            out["pedestrian"] = people.arrays()
+        out, centers, radii = {}, [], []
+        if self.cars:
+            car = np.asarray(self.cars, dtype=float)
+            p, _, nrm, heading = route.at(car[:, 0] + car[:, 1] * t)
+            c = p + nrm * car[:, 2:3]
+            near = np.nonzero(np.linalg.norm(c - sensor_xy, axis=1) < radius)[0]
+            b = M.MeshBuilder()
+            for i in near:
+                add_car(b, c[i], heading[i] + np.pi, car[i, 3], car[i, 4], car[i, 5])
+                centers.append(c[i])
+                radii.append(0.5 * np.hypot(car[i, 3], car[i, 4]))
+            if len(b):
+                out["moving-car"] = b.arrays()
+        if self.people:
+            ppl = np.asarray(self.people, dtype=float)
+            p, _, nrm, _ = route.at(ppl[:, 0] + ppl[:, 1] * t)
+            c = p + nrm * ppl[:, 2:3]
+            near = np.nonzero(np.linalg.norm(c - sensor_xy, axis=1) < radius)[0]
+            if len(near):
+                out["pedestrian"] = people_mesh(c[near], ppl[near, 3])
+                centers += list(c[near])
+                radii += [0.3] * len(near)
         return out, np.asarray(centers, dtype=float).reshape(-1, 2), np.asarray(radii, dtype=float)
 
 
