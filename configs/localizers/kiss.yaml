@@ -1,0 +1,19 @@
+# KISS-ICP odometry + GTSAM iSAM2 with robust absolute fixes (locbench_kiss). Mirrors KissConfig.
+# max_range_m / min_range_m / voxel_size_m: null = from the dataset environment at fit time
+# (outdoor 100 / 1.0 / 1.0 m, indoor 20 / 0.1 / 0.1 m).
+max_range_m: null
+min_range_m: null
+voxel_size_m: null
+max_num_threads: 1
+fixes: true
+fix_every_frames: 10
+fix_when_position_std_m: 0.5
+global_method: icp
+global_config: {}
+fix_min_fitness: 0.5
+odometry_sigma_translation_m: 0.05
+odometry_sigma_fraction: 0.05
+odometry_sigma_rotation_deg: 0.2
+fix_sigma_translation_m: 0.2
+fix_sigma_rotation_deg: 1.0
+huber_k: 1.345

@@ -1,0 +1,55 @@
+"""Config models of the KISS-ICP + GTSAM localizers (pydantic only; safe to import anywhere).
+
+Distances in metres, angles in degrees, unless a name says otherwise. Fields left at None are chosen
+at fit time from the dataset's environment (`ENVIRONMENT_DEFAULTS`) and stored with the state.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field
+
+from locbench.config import StrictModel
+
+ENVIRONMENT_DEFAULTS: dict[str, dict[str, float]] = {
+    "outdoor": {"max_range_m": 100.0, "min_range_m": 1.0, "voxel_size_m": 1.0},
+    "indoor": {"max_range_m": 20.0, "min_range_m": 0.1, "voxel_size_m": 0.1},
+}
+
+
+class KissConfig(StrictModel):
+    """KISS-ICP odometry + iSAM2 pose graph with robust absolute fixes from a global localizer."""
+
+    max_range_m: float | None = Field(None, gt=0)
+    min_range_m: float | None = Field(None, ge=0)
+    voxel_size_m: float | None = Field(None, gt=0, description="KISS-ICP local-map voxel size")
+    max_num_threads: int = Field(1, ge=0, description="KISS-ICP threads (0: all); the first "
+                                 "instance's value holds for the whole process")
+    fixes: bool = Field(True, description="False: odometry only, anchored by one initial fix")
+    fix_every_frames: int = Field(10, ge=1, description="ask the global localizer every k frames")
+    fix_when_position_std_m: float | None = Field(
+        0.5, gt=0, description="ask sooner when the marginal position std of the current pose "
+        "exceeds this; None: never")
+    global_method: str = Field("icp", description="registry name of the global (fix) localizer")
+    global_config: dict[str, Any] = Field(default_factory=dict)
+    fix_min_fitness: float = Field(0.5, ge=0, le=1, description="ignore fixes whose reported "
+                                   "fitness is lower (or that are marked not converged)")
+    odometry_sigma_translation_m: float = Field(0.05, gt=0, description="per frame, plus "
+                                                "odometry_sigma_fraction x the frame's motion")
+    odometry_sigma_fraction: float = Field(0.05, ge=0, description="translation sigma per metre moved")
+    odometry_sigma_rotation_deg: float = Field(0.2, gt=0, description="per frame")
+    fix_sigma_translation_m: float = Field(0.2, gt=0)
+    fix_sigma_rotation_deg: float = Field(1.0, gt=0)
+    huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
+
+    def resolved(self, environment: str) -> dict[str, float]:
+        defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])
+        return {key: float(getattr(self, key) if getattr(self, key) is not None else defaults[key])
+                for key in ("max_range_m", "min_range_m", "voxel_size_m")}
+
+
+class KissOdometryConfig(KissConfig):
+    """KISS-ICP odometry alone, anchored in the map by the global localizer's first fix."""
+
+    fixes: bool = Field(False, description="False: odometry only, anchored by one initial fix")

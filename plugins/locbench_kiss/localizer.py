@@ -1,0 +1,234 @@
+"""`kiss` / `kiss-odometry`: KISS-ICP odometry in an iSAM2 pose graph anchored by absolute fixes.
+
+Frames: KISS-ICP gives T_odom_sensor (odometry frame = first scan's sensor frame); the graph holds
+T_world_sensor of every frame of the current sequence, keyed by frame number. Per frame:
+1. odometry -> BetweenFactorPose3(k-1, k, T_odom_{k-1}^-1 T_odom_k), iSAM2 update;
+2. if a fix is due (no anchor yet; or, with `fixes`, k - last fix >= fix_every_frames or the
+   marginal position std of frame k > fix_when_position_std_m) the global localizer (`icp`
+   single-shot by default) localizes the scan and, when it reports convergence, a Huber-robust
+   PriorFactorPose3 is added;
+3. localize() returns the online estimate of frame k. The smoothed trajectory (the final iSAM2
+   estimate of every frame) is in sequence_outputs().
+Until the first accepted fix there is no world frame: those frames raise LocalizerError, but their
+odometry is kept and they appear in the smoothed trajectory once the anchor arrives.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locbench.errors import LocalizerError
+from locbench.protocols import FitContext, Localizer
+from locbench.types import PointCloud, Pose, Sequence
+from locbench_kiss.config import KissConfig
+
+STATE_VERSION = 1
+STATE_FILE = "kiss_state.json"
+GLOBAL_DIR = "global"
+
+
+def _orthonormalised(matrix: np.ndarray) -> np.ndarray:
+    m = np.array(matrix, dtype=np.float64)
+    u, _, vt = np.linalg.svd(m[:3, :3])
+    m[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    m[3] = [0.0, 0.0, 0.0, 1.0]
+    return m
+
+
+class KissLocalizer(Localizer):
+    """KISS-ICP + GTSAM; `config.fixes=False` is the odometry-only mode (one anchoring fix)."""
+
+    sequential = True
+    trains = False
+
+    def __init__(self, config: KissConfig, global_localizer: Localizer | None = None):
+        super().__init__(config)
+        self._global = global_localizer
+        self._global_injected = global_localizer is not None
+        self._params: dict[str, float] | None = None
+        self._odometry = None
+        self._graph = None
+        self._diagnostics: dict[str, float | int | str | bool] = {}
+        self._start_sequence()
+
+    # -- fitting and state --------------------------------------------------------------------
+    def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
+        self._params = self.config.resolved(context.environment)
+        if self._global is None:
+            self._global = self._make_global(context.registry)
+        sub_dir = Path(context.work_dir) / GLOBAL_DIR
+        sub_dir.mkdir(parents=True, exist_ok=True)
+        self._global.fit(map_sequences, dataclasses.replace(context, work_dir=sub_dir))
+
+    def _make_global(self, registry: Any | None) -> Localizer:
+        if registry is None:
+            from locbench.plugins import get_registry
+            registry = get_registry()
+        return registry.localizer(self.config.global_method).create(dict(self.config.global_config))
+
+    def storage_bytes(self) -> int:
+        """The global localizer's state (map + retrieval); KISS-ICP builds its local map online."""
+        return int(self._global.storage_bytes()) if self._global is not None else 0
+
+    def save(self, directory: Path) -> None:
+        self._require_fitted()
+        directory = Path(directory)
+        state = {"version": STATE_VERSION, "params": self._params,
+                 "global_method": self.config.global_method, "global_config": self.config.global_config}
+        (directory / STATE_FILE).write_text(json.dumps(state, indent=2))
+        (directory / GLOBAL_DIR).mkdir()
+        self._global.save(directory / GLOBAL_DIR)
+
+    def load(self, directory: Path) -> None:
+        directory = Path(directory)
+        try:
+            state = json.loads((directory / STATE_FILE).read_text())
+        except (OSError, ValueError) as exc:
+            raise LocalizerError(f"{directory}: cannot read the kiss state ({exc})") from exc
+        if state.get("version") != STATE_VERSION:
+            raise LocalizerError(f"{directory}: kiss state version {state.get('version')} != {STATE_VERSION}")
+        self._params = {k: float(v) for k, v in state["params"].items()}
+        if not self._global_injected:
+            self._global = self._make_global(None)
+        self._global.load(directory / GLOBAL_DIR)
+
+    def _require_fitted(self) -> None:
+        if self._params is None or self._global is None:
+            raise LocalizerError("kiss: not fitted (call fit() or load() first)")
+
+    # -- per sequence -------------------------------------------------------------------------
+    def _start_sequence(self) -> None:
+        self._graph = None
+        self._odom_poses: list[np.ndarray] = []
+        self._online: list[np.ndarray | None] = []
+        self._fix_frames: list[int] = []
+        self._rejected_fixes: list[int] = []
+        self._last_fix_frame: int | None = None
+
+    def reset(self, sequence: Sequence) -> None:
+        self._start_sequence()
+        if self._odometry is not None:
+            self._odometry.reset()
+        self._global.reset(sequence) if self._global is not None else None
+
+    def _ensure_odometry(self):
+        if self._odometry is None:
+            from locbench_kiss.odometry import KissOdometry
+            p = self._params
+            self._odometry = KissOdometry(max_range_m=p["max_range_m"], min_range_m=p["min_range_m"],
+                                          voxel_size_m=p["voxel_size_m"],
+                                          max_num_threads=self.config.max_num_threads)
+        return self._odometry
+
+    def _odometry_noise(self, relative: np.ndarray) -> dict[str, float]:
+        """Sigmas of one odometry step: a floor plus a share of the distance moved (KISS-ICP errs
+        most on long steps and while its local map is young)."""
+        cfg = self.config
+        step_m = float(np.linalg.norm(relative[:3, 3]))
+        return {"rotation_sigma_rad": np.deg2rad(cfg.odometry_sigma_rotation_deg),
+                "translation_sigma_m": cfg.odometry_sigma_translation_m + cfg.odometry_sigma_fraction * step_m}
+
+    def _try_fix(self, cloud: PointCloud) -> tuple[np.ndarray | None, str]:
+        try:
+            pose = self._global.localize(cloud)
+        except LocalizerError as exc:
+            return None, f"global localizer failed: {exc}"
+        diag = self._global.frame_diagnostics()
+        if diag.get("converged") is False:
+            return None, "global localizer did not converge"
+        fitness = diag.get("fitness")
+        if isinstance(fitness, (int, float)) and fitness < self.config.fix_min_fitness:
+            return None, f"fitness {fitness:.3f} < {self.config.fix_min_fitness}"
+        return pose.matrix, ""
+
+    def _add_fix(self, k: int, fix: np.ndarray) -> None:
+        cfg = self.config
+        self._graph.add_fix(k, fix, rotation_sigma_rad=np.deg2rad(cfg.fix_sigma_rotation_deg),
+                            translation_sigma_m=cfg.fix_sigma_translation_m, huber_k=cfg.huber_k)
+        self._fix_frames.append(k)
+        self._last_fix_frame = k
+
+    def _anchor(self, k: int, fix: np.ndarray) -> None:
+        """Start the graph at frame k's fix, back-filling frames 0..k-1 from odometry."""
+        from locbench_kiss.graph import PoseGraph
+
+        self._graph = PoseGraph()
+        T_world_odom = fix @ np.linalg.inv(self._odom_poses[k])
+        for i in range(k + 1):
+            self._graph.add_initial(i, T_world_odom @ self._odom_poses[i])
+            if i > 0:
+                relative = np.linalg.inv(self._odom_poses[i - 1]) @ self._odom_poses[i]
+                self._graph.add_odometry(i - 1, i, relative, **self._odometry_noise(relative))
+        self._add_fix(k, fix)
+        self._graph.update()
+
+    def localize(self, cloud: PointCloud) -> Pose:
+        self._require_fitted()
+        cfg = self.config
+        k = len(self._odom_poses)
+        T_odom = self._ensure_odometry().register(cloud.points)
+        self._odom_poses.append(T_odom)
+        self._online.append(None)
+        diag: dict[str, float | int | str | bool] = {"fix": False}
+        anchored = self._graph is not None
+        if anchored:
+            relative = np.linalg.inv(self._odom_poses[k - 1]) @ T_odom
+            previous = self._online[k - 1] if self._online[k - 1] is not None else self._graph.estimate(k - 1)
+            self._graph.add_initial(k, previous @ relative)
+            self._graph.add_odometry(k - 1, k, relative, **self._odometry_noise(relative))
+            self._graph.update()
+        due, reason = not anchored, "anchor"
+        if anchored and cfg.fixes:
+            if k - self._last_fix_frame >= cfg.fix_every_frames:
+                due, reason = True, "schedule"
+            elif cfg.fix_when_position_std_m is not None:
+                std = self._graph.position_std_m(k)
+                diag["position_std_m"] = round(std, 6)
+                if std > cfg.fix_when_position_std_m:
+                    due, reason = True, "covariance"
+        if due:
+            fix, why_not = self._try_fix(cloud)
+            if fix is None:
+                self._rejected_fixes.append(k)
+                diag["fix_rejected"] = why_not
+            elif anchored:
+                self._add_fix(k, fix)
+                self._graph.update()
+                diag.update(fix=True, fix_reason=reason)
+            else:
+                self._anchor(k, fix)
+                diag.update(fix=True, fix_reason=reason)
+        diag["anchored"] = self._graph is not None
+        self._diagnostics = diag
+        if self._graph is None:
+            raise LocalizerError(f"kiss: no absolute fix yet at frame {k} "
+                                 f"({diag.get('fix_rejected', 'none accepted')}); the pose in the map is unknown")
+        estimate = _orthonormalised(self._graph.estimate(k))
+        self._online[k] = estimate
+        return Pose(estimate)
+
+    # -- outputs ------------------------------------------------------------------------------
+    def frame_diagnostics(self) -> dict[str, float | int | str | bool]:
+        return dict(self._diagnostics)
+
+    def sequence_outputs(self) -> dict[str, Any]:
+        """smoothed_poses (K, 4, 4): final iSAM2 estimate of every frame (NaN when never anchored);
+        online_poses (K, 4, 4): what localize() returned (NaN where it raised); odometry_poses
+        (K, 4, 4): raw KISS-ICP T_odom_sensor; fix_frames / rejected_fix_frames: frame numbers."""
+        count = len(self._odom_poses)
+        smoothed = np.full((count, 4, 4), np.nan)
+        if self._graph is not None:
+            for key, matrix in self._graph.all_estimates().items():
+                smoothed[key] = _orthonormalised(matrix)
+        online = np.full((count, 4, 4), np.nan)
+        for i, matrix in enumerate(self._online):
+            if matrix is not None:
+                online[i] = matrix
+        return {"smoothed_poses": smoothed, "online_poses": online,
+                "odometry_poses": np.array(self._odom_poses).reshape(count, 4, 4),
+                "fix_frames": list(self._fix_frames), "rejected_fix_frames": list(self._rejected_fixes)}

@@ -1,0 +1,22 @@
+"""Registers `kiss` (KISS-ICP + GTSAM fixes) and `kiss-odometry`. Imports no native library."""
+
+from __future__ import annotations
+
+from locbench import hookimpl
+from locbench_kiss.config import KissConfig, KissOdometryConfig
+
+
+def _make_kiss(config: KissConfig):
+    from locbench_kiss.localizer import KissLocalizer
+    return KissLocalizer(config)
+
+
+@hookimpl
+def locbench_register_localizers(registry) -> None:
+    registry.add_localizer(
+        "kiss", _make_kiss, KissConfig, sequential=True,
+        description="KISS-ICP odometry smoothed by an iSAM2 pose graph with robust absolute fixes "
+                    "from `icp` every k frames or when the marginal covariance grows")
+    registry.add_localizer(
+        "kiss-odometry", _make_kiss, KissOdometryConfig, sequential=True,
+        description="KISS-ICP odometry alone, anchored in the map by one initial `icp` fix")
