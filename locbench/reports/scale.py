@@ -16,8 +16,9 @@ processes falls on every size alike. Growth is judged by the slope s of a
 least-squares line through (log n, log y) and an affine fit y = a + b n:
     s >= 1.25                              superlinear
     0.75 <= s < 1.25                       O(n)
-    s < 0.75, and the affine fit has b > 0, R^2 >= 0.8, fits better than y = a + b ln n, and
-    grows by at least 20 % over the measured range
+    s < 0.75, and the affine fit has b > 0, fits better than y = a + b ln n, and either has
+    R^2 >= 0.8 and grows by at least 20 % over the measured range, or has R^2 >= 0.999 and
+    grows by at least 1 % (exact linear growth on a large fixed cost: storage is deterministic)
                                            O(n) + constant  (linear growth on a fixed cost, e.g.
                                            network weights plus a descriptor database)
     otherwise, when s - 2 SE(s) < 0.1 (growth not distinguishable from flat; SE is the slope's
@@ -51,6 +52,7 @@ DEFAULT_SIZES = (250, 500, 1000, 2000)
 SLOPE_O1, SLOPE_LOG, SLOPE_SUBLINEAR, SLOPE_SUPERLINEAR = 0.1, 0.35, 0.75, 1.25
 AFFINE_MIN_GROWTH = 0.2
 AFFINE_MIN_R2 = 0.8
+EXACT_LINEAR_R2, EXACT_LINEAR_MIN_GROWTH = 0.999, 0.01
 TILE_POINT_NOISE_M = 0.01
 
 
@@ -84,8 +86,9 @@ def classify_growth(sizes: list[float], values: list[float]) -> dict[str, Any]:
         complexity = "superlinear"
     elif slope >= SLOPE_SUBLINEAR:
         complexity = "O(n)"
-    elif (b > 0 and len(n) >= 3 and r2_linear >= AFFINE_MIN_R2 and rss_linear < rss_log
-          and growth >= AFFINE_MIN_GROWTH):
+    elif (b > 0 and len(n) >= 3 and rss_linear < rss_log
+          and ((r2_linear >= AFFINE_MIN_R2 and growth >= AFFINE_MIN_GROWTH)
+               or (r2_linear >= EXACT_LINEAR_R2 and growth >= EXACT_LINEAR_MIN_GROWTH))):
         complexity = "O(n) + constant"
     elif slope - 2 * stderr < SLOPE_O1:
         complexity = "O(1)"
@@ -205,7 +208,8 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
         "repeats": options.repeats, "calibration": calibration_workload(), "map_source": {}, "methods": {},
         "rules": {"slope_o1": SLOPE_O1, "slope_log": SLOPE_LOG, "slope_sublinear": SLOPE_SUBLINEAR,
                   "slope_superlinear": SLOPE_SUPERLINEAR, "affine_min_growth": AFFINE_MIN_GROWTH,
-                  "affine_min_r2": AFFINE_MIN_R2},
+                  "affine_min_r2": AFFINE_MIN_R2, "exact_linear_r2": EXACT_LINEAR_R2,
+                  "exact_linear_min_growth": EXACT_LINEAR_MIN_GROWTH},
     }
     maps = {}
     for size in sizes:
@@ -301,8 +305,8 @@ def scale_markdown(result: dict[str, Any]) -> str:
         for p in failed:
             lines.append(f"| {name} @ {p['map_frames']} | | failed: {p.get('error', '')[:100]} | | | | |")
     lines += ["", "_Slope s of log y on log n: < 0.1 O(1), < 0.35 O(log n), < 0.75 sublinear, < 1.25 O(n), "
-              "else superlinear; 'O(n) + constant' when an affine fit (R² >= 0.8) beats a logarithmic one "
-              "and grows by at least 20 % over the range; O(1) as well when s - 2 SE(s) < 0.1 (growth not "
+              "else superlinear; 'O(n) + constant' when an affine fit beats a logarithmic one and either "
+              "grows by at least 20 % over the range with R² >= 0.8 or by at least 1 % with R² >= 0.999; O(1) as well when s - 2 SE(s) < 0.1 (growth not "
               "distinguishable from noise)._"]
     return "\n".join(lines) + "\n"
 

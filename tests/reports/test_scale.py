@@ -153,3 +153,11 @@ def test_noisy_flat_latency_is_not_called_growth():
     noisy = classify_growth(sizes, [116.7, 127.3, 88.9, 170.9])  # measured icp medians, shared CPU
     assert noisy["complexity"] == "O(1)" and noisy["slope_stderr"] > 0.05
     assert classify_growth(sizes, [10.0, 10.9, 11.8, 12.8])["complexity"] == "O(log n)"
+
+
+def test_exact_linear_growth_on_large_weights_is_found():
+    sizes = [250, 500, 1000, 2000]
+    vlad_like = classify_growth(sizes, [72_000_000 + 1024 * n for n in sizes])  # weights + database
+    assert vlad_like["complexity"] == "O(n) + constant" and vlad_like["slope"] < 0.1
+    flat = classify_growth(sizes, [72_000_000] * 4)
+    assert flat["complexity"] == "O(1)"
