@@ -24,6 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 # Short training budgets: only the keys a method's config model declares are used.
 FAST_FIT = {"max_steps": 20, "max_train_seconds": 20.0, "epochs": 1, "max_epochs": 1,
             "train_points": 512, "embed_batch_size": 32}
+# Per-method extras for the fast study (retrieval: fewer points per scan keeps embedding 2000 map
+# scans within minutes on 2 cores; the database grows the same way).
+FAST_FIT_METHOD = {"vlad": {"num_points": 1024}}
 DEFAULT_METHODS = ("mean-pose", "scancontext", "vlad", "pointloc")
 
 
@@ -31,7 +34,8 @@ def fast_configs(registry, methods: list[str]) -> dict[str, dict]:
     configs = {}
     for name in methods:
         fields = registry.localizer(name).config_model.model_fields
-        configs[name] = {k: v for k, v in FAST_FIT.items() if k in fields}
+        wanted = {**FAST_FIT, **FAST_FIT_METHOD.get(name, {})}
+        configs[name] = {k: v for k, v in wanted.items() if k in fields}
     return configs
 
 

@@ -264,9 +264,30 @@ def recall_table(run: RunResults) -> Table:
     return Table("Recall", columns, rows, emphasis, notes)
 
 
+def rpe_table(run: RunResults) -> Table | None:
+    """Relative pose error of sequential methods per distance (None when no method has one)."""
+    records = {r["method"]: r for r in method_data(run) if r["rpe"] and run.methods[r["method"]].ok}
+    if not records:
+        return None
+    distances: list[str] = []
+    for rec in records.values():
+        distances += [d for d in rec["rpe"] if d not in distances]
+    rows = []
+    for name, rec in records.items():
+        cells = []
+        for d in distances:
+            t, r = stat(rec["rpe"], d, "translation_pct"), stat(rec["rpe"], d, "rotation_deg_per_m")
+            cells.append("–" if t is None else f"{t:.2f}%, {r if r is not None else float('nan'):.4f}°/m")
+        rows.append([name, *cells])
+    return Table("Sequential methods: relative pose error", ["Method", *distances], rows,
+                 notes=["Translation drift (% of distance) and rotation drift (°/m) over segments of "
+                        "each length, averaged over the query sequences."])
+
+
 def run_tables(run: RunResults) -> list[Table]:
     """Every table of a run, in report order."""
-    return [*accuracy_tables(run), method_table(run), recall_table(run)]
+    rpe = rpe_table(run)
+    return [*accuracy_tables(run), *([rpe] if rpe else []), method_table(run), recall_table(run)]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
+from locbench.errors import ResultsError
 from locbench.reports.html import render_html
 from locbench.reports.markdown import render_markdown
 from locbench.reports.runfolder import RunResults, load_run
@@ -39,7 +41,12 @@ def write_reports(run_dir: str | Path, *, with_plots: bool = True) -> dict[str, 
     run = load_run(run_dir)
     out_dir = run.reports_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = write_plots(run, out_dir / "plots") if with_plots else {}
+    plots: dict[str, Path] = {}
+    if with_plots:
+        try:
+            plots = write_plots(run, out_dir / "plots")
+        except (ResultsError, OSError, ValueError) as exc:  # the tables still get written
+            warnings.warn(f"{run.path}: plots skipped ({exc})", stacklevel=2)
     paths = {"markdown": out_dir / "report.md", "html": out_dir / "report.html",
              "json": out_dir / "report.json"}
     paths["markdown"].write_text(render_markdown(run, plots, relative_to=out_dir))

@@ -103,3 +103,19 @@ def test_bad_run_folders_raise_results_error(tmp_path):
     (tmp_path / "results.json").write_text(json.dumps({"schema_version": 1, "methods": []}))
     with pytest.raises(ResultsError, match="'methods' must be an object"):
         load_run(tmp_path)
+
+
+def test_rpe_table_lists_sequential_methods_only(run_dir):
+    from locbench.reports.tables import rpe_table, run_tables
+
+    table = rpe_table(load_run(run_dir))
+    assert table.columns == ["Method", "10m"] and [r[0] for r in table.rows] == ["kiss"]
+    assert table.rows[0][1] == "1.00%, 0.0100°/m"
+    assert any(t.title.startswith("Sequential methods: relative") for t in run_tables(load_run(run_dir)))
+
+
+def test_a_corrupt_pose_file_skips_plots_but_writes_the_tables(run_dir):
+    (run_dir / "poses" / "groundtruth" / "full6.kitti.txt").write_text("1 2 3 4 5\n")
+    with pytest.warns(UserWarning, match="plots skipped"):
+        paths = write_reports(run_dir)
+    assert paths["markdown"].is_file() and "kiss" in paths["markdown"].read_text()
