@@ -45,24 +45,26 @@ def main() -> dict:
     localizer = MeanPoseLocalizer(MeanPoseConfig())
     localizer.fit(dataset.split("map"), FitContext(work_dir=os.getcwd()))
 
-    def bare() -> float:
-        frames = [seq[i] for i in range(n)]  # the same frame loading the runner does, untimed here
+    def load_seconds() -> float:
         start = time.perf_counter()
-        for f in frames:
-            localizer.localize(f.cloud)
+        for i in range(n):
+            seq[i]
+        return time.perf_counter() - start
+
+    def bare() -> float:
+        """ms per frame of load + localize() alone."""
+        start = time.perf_counter()
+        for i in range(n):
+            localizer.localize(seq[i].cloud)
         return (time.perf_counter() - start) / n * 1000.0
 
     def through_runner() -> float:
-        frames = [seq[i] for i in range(n)]  # warm the same loads, so both sides pay them equally
-        del frames
+        """ms per frame of run_sequence (load + localize + bookkeeping)."""
         start = time.perf_counter()
         run_sequence(localizer, seq, timeout_s=120.0)
-        loading = time.perf_counter()
-        for i in range(n):
-            seq[i]
-        loading = time.perf_counter() - loading
-        return (time.perf_counter() - start - loading) / n * 1000.0 - 0.0
+        return (time.perf_counter() - start) / n * 1000.0
 
+    load_ms = statistics.median(load_seconds() for _ in range(args.repeats)) / n * 1000.0
     bare_ms = statistics.median(bare() for _ in range(args.repeats))
     runner_ms = statistics.median(through_runner() for _ in range(args.repeats))
     overhead_ms = max(0.0, runner_ms - bare_ms)
@@ -85,7 +87,8 @@ def main() -> dict:
         "frames": n,
         "repeats": args.repeats,
         "threads": int(os.environ.get("OMP_NUM_THREADS", os.cpu_count() or 1)),
-        "bare_localize_ms_per_frame": bare_ms,
+        "scan_loading_ms_per_frame": load_ms,
+        "bare_load_and_localize_ms_per_frame": bare_ms,
         "runner_ms_per_frame": runner_ms,
         "overhead_ms_per_frame": overhead_ms,
         "fastest_method": fastest_name,
