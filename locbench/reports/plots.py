@@ -80,11 +80,11 @@ def plot_trajectories(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
         fig, ax = plt.subplots(figsize=(6.4, 5.2), dpi=100)
         if gt is not None and len(gt):
             g = _thin(gt)
-            ax.plot(g[:, 0], g[:, 1], color="black", linewidth=2.0, label="ground truth", zorder=3)
+            ax.plot(g[:, 0], g[:, 1], color="0.3", linewidth=1.5, label="ground truth", zorder=2)
         for method, xy in lines.items():
             e = _thin(xy)
-            style = "-" if run.methods[method].sequential else "."
-            ax.plot(e[:, 0], e[:, 1], style, markersize=2.5, linewidth=1.0, alpha=0.8, label=method)
+            style = "-" if run.methods[method].sequential else "o"
+            ax.plot(e[:, 0], e[:, 1], style, markersize=3.5, linewidth=1.2, alpha=0.8, label=method, zorder=3)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{sequence}: top view")
@@ -174,9 +174,12 @@ def plot_scaling(result: dict[str, Any], out_path: str | Path) -> Path:
             slope = fit.get("slope")
             slope_text = "?" if slope is None else f"{slope:.2f}"
             ax.plot(sizes, values, "o-", label=f"{name} (slope {slope_text}, {fit.get('complexity', '?')})")
+    from matplotlib.ticker import NullFormatter
+
     for ax, label in ((axes[0], "median query latency (ms)"), (axes[1], "storage (bytes)")):
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("map size (frames)")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
