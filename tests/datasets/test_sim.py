@@ -143,3 +143,21 @@ def test_plugin_registers_worlds_and_loaders(tmp_path):
                                                                 progress=False, params=TINY_TOWN))
     assert ds.splits.map == ("full1",) and ds.splits.query == ("full2",)
     assert Path(ds.metadata["cache_folder"]).parent == tmp_path / "sim"
+
+
+def test_town_query_scan_registers_to_the_nearest_map_scan(quick_town):
+    """Ground truth is consistent across traversals: GICP of a query scan against the nearest map
+    scan (from identity) agrees with the relative ground-truth pose."""
+    import small_gicp
+
+    map_seq, query_seq = quick_town.sequences["full1"], quick_town.sequences["full6"]
+    query = query_seq[12]
+    j = int(np.argmin(np.linalg.norm(map_seq.frame_poses[:, :3, 3] - query.pose.translation, axis=1)))
+    target = map_seq[j]
+    gt = target.pose.inverse().matrix @ query.pose.matrix
+    result = small_gicp.align(target.points[:, :3].astype(np.float64), query.points[:, :3].astype(np.float64),
+                              np.eye(4), registration_type="GICP", downsampling_resolution=0.3,
+                              max_correspondence_distance=2.0, num_threads=1, max_iterations=50)
+    delta = np.linalg.inv(gt) @ result.T_target_source
+    assert np.linalg.norm(delta[:3, 3]) < 0.10
+    assert np.rad2deg(np.arccos(np.clip((np.trace(delta[:3, :3]) - 1) / 2, -1, 1))) < 0.5
