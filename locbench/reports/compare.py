@@ -149,10 +149,16 @@ def latency_scale(baseline: RunResults, current: RunResults) -> tuple[float | No
     """Factor that turns the current run's latencies into baseline-machine terms, and the rule."""
     b, c = baseline.calibration, current.calibration
     if b and c and b.get("workload") == c.get("workload"):
-        factor = float(b["seconds"]) / float(c["seconds"])
-        return factor, (f"median latency normalised by the calibration workload {b.get('workload')!r} "
-                        f"(baseline {float(b['seconds']) * 1000:.1f} ms, current "
-                        f"{float(c['seconds']) * 1000:.1f} ms): current medians x {factor:.3f}")
+        from locbench.reports.calibration import calibration_seconds
+
+        b_s, c_s = calibration_seconds(b), calibration_seconds(c)
+        factor = b_s / c_s
+        rule = (f"median latency normalised by the calibration workload {b.get('workload')!r} "
+                f"(baseline {b_s * 1000:.1f} ms, current {c_s * 1000:.1f} ms): current medians x {factor:.3f}")
+        if not 0.5 <= factor <= 2.0:
+            rule += (" - the machines' speeds differ by more than 2x, so treat latency verdicts as "
+                     "approximate")
+        return factor, rule
     if b and c:
         why = (f"the runs timed different calibration workloads ({b.get('workload')!r} vs "
                f"{c.get('workload')!r})")

@@ -121,7 +121,7 @@ def write_run(root: Path, methods: dict | None = None, *, sequences=("full6", "t
     (root / "results.json").write_text(json.dumps(results, indent=1))
     manifest = {"locbench_version": "0.1.0", "git_sha": "0123456789abcdef", "threads": 2}
     if calibration_seconds is not None:
-        manifest["calibration"] = {"workload": "numpy-mix-v2", "seconds": calibration_seconds}
+        manifest["calibration"] = {"workload": "numpy-mix-v3", "seconds": calibration_seconds}
     (root / "manifest.json").write_text(json.dumps(manifest))
     return root
 

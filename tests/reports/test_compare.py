@@ -175,3 +175,11 @@ def test_an_incomplete_current_run_is_a_regression_but_still_reported(pair):
     single = accuracy_tables(current)[0]
     assert single.rows[0][1] != "failed" and single.rows[1][1] == "–"
     assert method_table(current).rows[0][0] == "pointloc (incomplete)"
+
+
+def test_calibration_at_start_and_end_is_averaged_and_extreme_factors_are_flagged(pair):
+    edit_manifest(pair[1], lambda m: m["calibration"].update(seconds=0.02, seconds_end=0.08))
+    comparison = compare_runs(load_run(pair[0]), load_run(pair[1]))
+    assert "current 40.0 ms" in comparison.latency_rule and "x 0.500" in comparison.latency_rule
+    edit_manifest(pair[1], lambda m: m["calibration"].update(seconds=0.2, seconds_end=0.2))
+    assert "more than 2x" in compare_runs(load_run(pair[0]), load_run(pair[1])).latency_rule
