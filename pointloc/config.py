@@ -25,12 +25,17 @@ class PointLocConfig(BaseModel):
     # -- network ----------------------------------------------------------------------------------
     architecture: Architecture = Field(
         "pointloc", description="feature extractor: PointLoc's SA encoder, or DCP's PointNet/DGCNN")
-    num_points: int = Field(4096, ge=16, description="points sampled from each scan (paper 20,480)")
-    sa_centres: list[int] = Field([512, 256, 128, 64], min_length=1,
+    num_points: int = Field(8192, ge=16, description="points sampled from each scan (paper 20,480)")
+    sa_centres: list[int] = Field([256, 128, 64, 32], min_length=1,
                                   description="FPS centres per set-abstraction layer")
-    sa_radii: list[float] = Field([0.5, 1.0, 2.0, 4.0], min_length=1,
-                                  description="ball-query radius per SA layer, metres")
-    sa_samples: list[int] = Field([32, 32, 16, 16], min_length=1,
+    sa_radii: list[float] = Field([0.4, 0.8, 1.6, 3.2], min_length=1,
+                                  description="ball-query radius per SA layer, metres "
+                                              "(multiplied by radius_scale)")
+    radius_scale: float | Literal["auto"] = Field(
+        "auto", description="factor on sa_radii; 'auto': median point range of the training "
+                            "scans / radius_reference_range_m, fixed at fit time")
+    radius_reference_range_m: float = Field(2.0, gt=0.0)
+    sa_samples: list[int] = Field([32, 16, 16, 16], min_length=1,
                                   description="points grouped per centre per SA layer")
     sa_mlps: list[list[int]] = Field([[64, 64, 128], [128, 128, 256], [128, 128, 256],
                                       [128, 128, 256]], min_length=1,
@@ -71,6 +76,9 @@ class PointLocConfig(BaseModel):
     gamma0: float = Field(-3.0, description="initial rotation loss weight (learnable)")
     learn_loss_weights: bool = True
     grad_clip_norm: float | None = Field(None, gt=0.0)
+    max_train_seconds: float | None = Field(
+        None, gt=0.0, description="stop after the epoch that crosses this wall-clock budget "
+                                  "(a safety cap; the selected model is the best validated one)")
     validate_every: int = Field(1, ge=1, description="epochs between validation passes")
     checkpoint_every: int = Field(1, ge=1, description="epochs between writes of last.pt")
     selection_statistic: Literal["mean", "median"] = Field(
@@ -100,9 +108,15 @@ class PointLocConfig(BaseModel):
         return self
 
     def layer_specs(self):
+        """SA geometry with radii in metres (radius_scale applied; it must be resolved)."""
         from pointloc.ops import LayerSpec  # noqa: PLC0415 - keeps config import torch-free
 
-        return [LayerSpec(c, r, k) for c, r, k in zip(self.sa_centres, self.sa_radii, self.sa_samples)]
+        if self.radius_scale == "auto":
+            raise PointLocConfigError("radius_scale 'auto' is resolved from training scans at fit "
+                                      "time (pointloc.train.resolve_radius_scale); give a number "
+                                      "to build a model without training data")
+        return [LayerSpec(c, r * self.radius_scale, k)
+                for c, r, k in zip(self.sa_centres, self.sa_radii, self.sa_samples)]
 
 
 def paper_config(**overrides: Any) -> PointLocConfig:
@@ -110,7 +124,7 @@ def paper_config(**overrides: Any) -> PointLocConfig:
     64/32/16/16 samples, batch 32, 100 epochs, constant lr 1e-3, fp32."""
     values: dict[str, Any] = dict(
         num_points=20480, sa_centres=[2048, 1024, 512, 256], sa_radii=[0.2, 0.4, 0.8, 1.2],
-        sa_samples=[64, 32, 16, 16], resample_each_epoch=True,
+        sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True,
         epochs=100, batch_size=32, lr_schedule="constant", precision="fp32")
     values.update(overrides)
     return PointLocConfig(**values)
@@ -119,7 +133,8 @@ def paper_config(**overrides: Any) -> PointLocConfig:
 def tiny_config(**overrides: Any) -> PointLocConfig:
     """A seconds-sized network for tests: 256 points, 3 small SA layers, narrow MLPs."""
     values: dict[str, Any] = dict(
-        num_points=256, sa_centres=[64, 32, 16], sa_radii=[0.4, 0.8, 1.6], sa_samples=[8, 8, 8],
+        num_points=256, sa_centres=[64, 32, 16], sa_radii=[0.4, 0.8, 1.6], radius_scale=1.0,
+        sa_samples=[8, 8, 8],
         sa_mlps=[[16, 16, 32], [32, 32], [32, 32]], ga_mlp=[32, 64], feature_dim=64,
         regressor_hidden=[64, 32, 16], dcp_embedding_dim=32, dgcnn_k=8, epochs=2, batch_size=4,
         precision="fp32", progress=False, lr_schedule="constant", geometry_backend="torch")

@@ -118,6 +118,17 @@ def predict_scans(net: nn.Module, scans: list[np.ndarray], normalizer: PoseNorma
     return np.concatenate(out)
 
 
+def resolve_radius_scale(config: PointLocConfig, scans: ScanSet) -> PointLocConfig:
+    """Fix radius_scale = 'auto' to median point range / radius_reference_range_m (a number)."""
+    if config.radius_scale != "auto":
+        return config
+    ranges = [float(np.median(np.linalg.norm(p[:, :3], axis=1))) for p in scans.points[:: max(1, len(scans) // 200)]]
+    scale = float(np.median(ranges)) / config.radius_reference_range_m
+    scale = float(np.clip(round(scale, 3), 0.05, 100.0))
+    logger.info("pointloc: radius_scale auto -> %.3f (median point range %.2f m)", scale, np.median(ranges))
+    return config.model_copy(update={"radius_scale": scale})
+
+
 def _pools(scans: ScanSet, config: PointLocConfig) -> list[np.ndarray]:
     """Per-scan resampling pools of pool_factor * num_points points (seeded)."""
     size = int(round(config.pool_factor * config.num_points))
@@ -192,6 +203,7 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
         keep = np.linspace(0, len(train_set) - 1, config.max_train_scans).round().astype(int)
         train_set = ScanSet([train_set.points[i] for i in keep], train_set.poses[keep])
 
+    config = resolve_radius_scale(config, train_set)
     torch.manual_seed(config.seed)
     np.random.seed(config.seed % (2 ** 32))
     normalizer = PoseNormalizer.fit(train_set.poses, config.standardize_translation)
@@ -265,6 +277,8 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
             progress.set_postfix(epoch=epoch, loss=f"{float(loss.detach()):.3f}")
         lr = optimizer.param_groups[0]["lr"]
         scheduler.step()
+        if world > 1:
+            _average_buffers(net, world)
 
         row: dict[str, Any] = {"epoch": epoch, "train_loss": sums[0] / steps, "train_t_l1": sums[1] / steps,
                                "train_q_l1": sums[2] / steps, "beta": float(loss_fn.beta.detach()),
@@ -301,6 +315,21 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
             logger.info("epoch %d/%d loss %.4f%s (%.1f s)", epoch + 1, config.epochs, row["train_loss"],
                         f" val t {row['val_t_mean_m']:.3f} m r {row['val_r_mean_deg']:.2f} deg"
                         if "val_t_mean_m" in row else "", row["seconds"])
+        if config.max_train_seconds and time.perf_counter() - started > config.max_train_seconds:
+            stop = torch.tensor([1.0])
+        else:
+            stop = torch.tensor([0.0])
+        if world > 1:  # every rank stops together (rank 0's clock decides)
+            dist.broadcast(stop, src=0)
+        if stop.item() and epoch < config.epochs - 1:
+            if rank == 0:
+                logger.warning("pointloc: max_train_seconds %.0f s reached after epoch %d of %d",
+                               config.max_train_seconds, epoch + 1, config.epochs)
+                if not model_path.exists() or val_set is None:
+                    save_checkpoint(model_path, model_payload(net, config, normalizer, epoch=epoch,
+                                                              val_score=None))
+                    best_epoch = epoch
+            break
     progress.close()
     tensorboard.close()
     if rank_weights_dir is not None:
@@ -309,6 +338,15 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
     if world > 1:
         dist.barrier()
     return TrainResult(model_path, best_epoch, best_score, history, time.perf_counter() - started)
+
+
+def _average_buffers(net: nn.Module, world: int) -> None:
+    """Average BatchNorm running statistics over ranks, so every replica ends identical (DDP
+    syncs gradients, hence weights, but each rank updates its running stats on its own shard)."""
+    for buffer in net.buffers():
+        if buffer.is_floating_point():
+            dist.all_reduce(buffer, op=dist.ReduceOp.SUM)
+            buffer.div_(world)
 
 
 def _unwrap(module: nn.Module) -> nn.Module:
