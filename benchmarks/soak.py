@@ -39,7 +39,7 @@ def main() -> dict:
     from locbench.runner import RunConfig, run_benchmark
     from locbench.testing import tiny_dataset
     from locbench.types import Dataset, Pose, Sequence, Splits
-    from locbench_baselines.mean_pose import MeanPoseConfig, MeanPoseLocalizer
+    from locbench_baselines.mean_pose import MeanPoseLocalizer
 
     rng = np.random.default_rng(args.seed)
     plan = rng.choice(len(FAULTS) + 1, size=args.frames,

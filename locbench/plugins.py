@@ -12,7 +12,6 @@ import importlib
 import importlib.metadata
 import os
 from dataclasses import dataclass, field
-from types import ModuleType
 
 import pluggy
 

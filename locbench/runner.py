@@ -11,7 +11,6 @@ For each method x query sequence:
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import importlib
 import json
@@ -34,7 +33,7 @@ from pydantic import Field
 
 import locbench
 from locbench.config import StrictModel, build_config, dump_yaml, load_yaml, merge
-from locbench.errors import ConfigError, FrameTimeoutError, LocbenchError, LocalizerError, ResultsError
+from locbench.errors import ConfigError, FrameTimeoutError, LocbenchError, ResultsError
 from locbench.metrics import DEFAULT_RECALL_THRESHOLDS, place_recognition_recall, sequence_stats
 from locbench.protocols import FitContext, Localizer
 from locbench.registry import DatasetOptions, LocalizerSpec, Registry

@@ -1,10 +1,8 @@
 """Faults: a frame that hangs, a localizer that crashes the process, a method killed mid-run."""
 
-import json
 import sys
 import textwrap
 
-import numpy as np
 import pytest
 
 from locbench.plugins import load_plugins

@@ -10,13 +10,11 @@ from locbench.config import StrictModel
 from locbench.errors import ConfigError, LocalizerError, ResultsError
 from locbench.plugins import load_plugins
 from locbench.protocols import Localizer
-from locbench.registry import Registry
 from locbench.results import RunFolder, validate_results
 from locbench.runner import RunConfig, run_benchmark
 from locbench.testing import tiny_dataset
 from locbench.types import Dataset, Pose, Splits
 
-from locbench_baselines.mean_pose import MeanPoseConfig, MeanPoseLocalizer
 
 TIMING_KEYS = {"latency_ms", "hz", "fit_seconds", "peak_rss_bytes", "fit_cached", "created"}
 
