@@ -84,7 +84,7 @@ class RunConfig(StrictModel):
     recall_thresholds: list[tuple[float, float]] = Field(default_factory=lambda: list(DEFAULT_RECALL_THRESHOLDS))
     rpe_distances_m: list[float] | None = None  # None: 10/50/100 m outdoors, 0.5/1/2 m indoors
     align: Literal["none", "se3"] = "none"  # SE(3) Umeyama alignment, for odometry-only comparisons
-    cache_dir: str | None = None  # fit cache; default $LOCBENCH_CACHE_DIR or ~/.cache/locbench
+    cache_dir: str | None = None  # root of fits/ and sim/ caches; default $LOCBENCH_CACHE_DIR or ~/.cache/locbench
     use_fit_cache: bool = True
     isolate: bool = False  # run each method in its own process (crash- and hang-proof; exact peak memory)
     reports: bool = True
@@ -548,6 +548,7 @@ class RunOutcome:
 def open_run_dataset(config: RunConfig, registry: Registry, progress: bool = True, *,
                      require_query: bool = True) -> Dataset:
     options = DatasetOptions(size=config.size, seed=config.seed, progress=progress,
+                             cache_dir=Path(config.cache_dir).expanduser() if config.cache_dir else None,
                              params=dict(config.dataset_options))
     dataset = registry.open_dataset(config.dataset, options)
     s = config.splits
