@@ -51,8 +51,10 @@ def resolve_device(requested: str) -> str:
 
     if requested == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
-    if requested == "cuda" and not torch.cuda.is_available():
-        raise LocalizerError("vlad: device 'cuda' requested but CUDA is not available")
+    if requested.startswith("cuda") and not torch.cuda.is_available():
+        raise LocalizerError(f"vlad: device {requested!r} requested but CUDA is not available")
+    if requested not in ("cpu",) and not requested.startswith("cuda"):
+        raise LocalizerError(f"vlad: unknown device {requested!r}; use auto, cpu or cuda[:N]")
     return requested
 
 
@@ -75,7 +77,9 @@ class VladLocalizer(Localizer):
         self._last_diagnostics: dict[str, float | int | str | bool] = {}
 
     # -- model ---------------------------------------------------------------------------------
-    def _build_model(self):
+    def _build_model(self, context_device: str = "auto"):
+        """A fresh network on the device: the config's, else (config "auto") the run's, else
+        CUDA when present."""
         import torch
 
         from locbench_retrieval.pointnetvlad import PointNetVLAD
@@ -83,7 +87,7 @@ class VladLocalizer(Localizer):
         cfg = self.config
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
-        self.device = resolve_device(cfg.device)
+        self.device = resolve_device(cfg.device if cfg.device != "auto" else (context_device or "auto"))
         model = PointNetVLAD(cfg.feature_dim, cfg.num_clusters, cfg.output_dim, cfg.input_transform,
                              cfg.feature_transform, cfg.context_gating)
         return model.to(self.device)
@@ -94,8 +98,9 @@ class VladLocalizer(Localizer):
         mode = self.config.mixed_precision
         # bf16 autocast on CPU was slower than fp32 for this network here (measured), so "auto"
         # enables it on CUDA only.
-        enabled = mode == "bf16" or (mode == "auto" and self.device == "cuda")
-        return torch.autocast(self.device, dtype=torch.bfloat16, enabled=enabled)
+        device_type = self.device.split(":")[0]
+        enabled = mode == "bf16" or (mode == "auto" and device_type == "cuda")
+        return torch.autocast(device_type, dtype=torch.bfloat16, enabled=enabled)
 
     def embed(self, batch: np.ndarray) -> np.ndarray:
         """Descriptors (B, output_dim) float32, unit norm, of sampled point sets (B, N, 3)."""
@@ -136,7 +141,7 @@ class VladLocalizer(Localizer):
         context.logger.info("vlad: %d map frames sampled to %d points (range %.1f m); radii +%.1f / -%.1f m",
                             len(clouds), cfg.num_points, self.max_range_m, positive_r, negative_r)
 
-        self.model = self._build_model()
+        self.model = self._build_model(context.device)
         self._checkpoint_bytes = None
         self.training_summary = self._train(clouds, poses_arr[:, :3, 3], positive_r, negative_r, rng, context)
         descriptors = np.concatenate([self.embed(clouds[s:s + cfg.embed_batch_size])
