@@ -16,7 +16,7 @@ import numpy as np
 
 from locbench.errors import ConfigError, InvalidInputError, LocalizerError
 from locbench.protocols import FitContext, Localizer
-from locbench.types import PointCloud, Pose, Sequence
+from locbench.types import PointCloud, Pose, Sequence, validate_points
 from pointloc.config import PointLocConfig
 from pointloc.data import ScanSet, sample_points
 from pointloc.errors import CheckpointError, PointLocConfigError, PointLocError, PointLocInputError
@@ -98,8 +98,9 @@ class PointLocLocalizer(Localizer):
     def localize(self, cloud: PointCloud) -> Pose:
         if self._predictor is None:
             raise LocalizerError("pointloc: localize() before fit() or load()")
+        points = validate_points(cloud.points, source="pointloc query scan")
         try:
-            matrix = self._predictor.predict(cloud.points)
+            matrix = self._predictor.predict(points)
         except PointLocInputError as exc:
             raise InvalidInputError(f"pointloc: {exc}") from exc
         if not np.all(np.isfinite(matrix)):
