@@ -41,6 +41,12 @@ class KissConfig(StrictModel):
     odometry_sigma_rotation_deg: float = Field(0.2, gt=0, description="per frame")
     fix_sigma_translation_m: float = Field(0.2, gt=0)
     fix_sigma_rotation_deg: float = Field(1.0, gt=0)
+    fix_gate_m: float = Field(2.0, gt=0, description="a fix farther than this from the current "
+                              "estimate is held as suspect, not added")
+    fix_gate_deg: float = Field(5.0, gt=0)
+    fix_consistency_m: float = Field(1.0, gt=0, description="two suspect fixes whose relative motion "
+                                     "agrees with odometry within this re-anchor the graph")
+    fix_consistency_deg: float = Field(3.0, gt=0)
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
 
     def resolved(self, environment: str) -> dict[str, float]:

@@ -11,6 +11,12 @@ T_world_sensor of every frame of the current sequence, keyed by frame number. Pe
    estimate of every frame) is in sequence_outputs().
 Until the first accepted fix there is no world frame: those frames raise LocalizerError, but their
 odometry is kept and they appear in the smoothed trajectory once the anchor arrives.
+
+Odometry can break (KISS-ICP loses track on long steps or sparse scans); a Huber prior would then
+reject the *correct* fixes as outliers. So a fix farther than the gate (fix_gate_m / fix_gate_deg)
+from the current estimate is held as *suspect* and another fix is asked for at the next frame; when
+two suspects agree with each other through the odometry between them, the graph is re-anchored: a
+new segment starts at the first suspect (the old segment keeps the frames before it).
 """
 
 from __future__ import annotations
@@ -40,6 +46,13 @@ def _orthonormalised(matrix: np.ndarray) -> np.ndarray:
     return m
 
 
+def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
+    """The dataset's environment; without a dataset in the context, the first map sequence's."""
+    if context.dataset is not None:
+        return context.environment
+    return map_sequences[0].environment if map_sequences else "outdoor"
+
+
 class KissLocalizer(Localizer):
     """KISS-ICP + GTSAM; `config.fixes=False` is the odometry-only mode (one anchoring fix)."""
 
@@ -58,7 +71,7 @@ class KissLocalizer(Localizer):
 
     # -- fitting and state --------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
-        self._params = self.config.resolved(context.environment)
+        self._params = self.config.resolved(_environment(map_sequences, context))
         if self._global is None:
             self._global = self._make_global(context.registry)
         sub_dir = Path(context.work_dir) / GLOBAL_DIR
@@ -104,6 +117,9 @@ class KissLocalizer(Localizer):
     # -- per sequence -------------------------------------------------------------------------
     def _start_sequence(self) -> None:
         self._graph = None
+        self._segments: list[tuple[int, Any]] = []  # (first frame, PoseGraph), oldest first
+        self._suspect: tuple[int, np.ndarray] | None = None
+        self._reanchor_frames: list[int] = []
         self._odom_poses: list[np.ndarray] = []
         self._online: list[np.ndarray | None] = []
         self._fix_frames: list[int] = []
@@ -153,19 +169,50 @@ class KissLocalizer(Localizer):
         self._fix_frames.append(k)
         self._last_fix_frame = k
 
-    def _anchor(self, k: int, fix: np.ndarray) -> None:
-        """Start the graph at frame k's fix, back-filling frames 0..k-1 from odometry."""
+    def _start_segment(self, first: int, fixes: list[tuple[int, np.ndarray]]) -> None:
+        """A new graph over frames first..now, placed by the last fix, with all `fixes` as priors."""
         from locbench_kiss.graph import PoseGraph
 
         self._graph = PoseGraph()
-        T_world_odom = fix @ np.linalg.inv(self._odom_poses[k])
-        for i in range(k + 1):
+        self._segments.append((first, self._graph))
+        anchor_key, anchor_fix = fixes[-1]
+        T_world_odom = anchor_fix @ np.linalg.inv(self._odom_poses[anchor_key])
+        for i in range(first, len(self._odom_poses)):
             self._graph.add_initial(i, T_world_odom @ self._odom_poses[i])
-            if i > 0:
+            if i > first:
                 relative = np.linalg.inv(self._odom_poses[i - 1]) @ self._odom_poses[i]
                 self._graph.add_odometry(i - 1, i, relative, **self._odometry_noise(relative))
-        self._add_fix(k, fix)
+        for key, fix in fixes:
+            self._add_fix(key, fix)
         self._graph.update()
+
+    def _far_apart(self, a: np.ndarray, b: np.ndarray, metres: float, degrees: float) -> bool:
+        d = np.linalg.inv(a) @ b
+        angle = np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1.0, 1.0)))
+        return bool(np.linalg.norm(d[:3, 3]) > metres or angle > degrees)
+
+    def _use_fix(self, k: int, fix: np.ndarray, diag: dict) -> None:
+        """Add a fix, hold it as suspect, or re-anchor on two agreeing suspects (see module doc)."""
+        cfg = self.config
+        if not self._far_apart(self._graph.estimate(k), fix, cfg.fix_gate_m, cfg.fix_gate_deg):
+            self._add_fix(k, fix)
+            self._graph.update()
+            self._suspect = None
+            diag["fix"] = True
+            return
+        if self._suspect is not None:
+            k1, fix1 = self._suspect
+            odometry = np.linalg.inv(self._odom_poses[k1]) @ self._odom_poses[k]
+            if not self._far_apart(np.linalg.inv(fix1) @ fix, odometry, cfg.fix_consistency_m,
+                                   cfg.fix_consistency_deg):
+                self._start_segment(k1, [(k1, fix1), (k, fix)])
+                self._reanchor_frames.append(k)
+                self._suspect = None
+                diag.update(fix=True, reanchored=True)
+                return
+        self._suspect = (k, fix)
+        self._rejected_fixes.append(k)
+        diag["fix_rejected"] = "disagrees with the estimate beyond the gate; held as suspect"
 
     def localize(self, cloud: PointCloud) -> Pose:
         self._require_fitted()
@@ -184,7 +231,9 @@ class KissLocalizer(Localizer):
             self._graph.update()
         due, reason = not anchored, "anchor"
         if anchored and cfg.fixes:
-            if k - self._last_fix_frame >= cfg.fix_every_frames:
+            if self._suspect is not None:
+                due, reason = True, "suspect"
+            elif k - self._last_fix_frame >= cfg.fix_every_frames:
                 due, reason = True, "schedule"
             elif cfg.fix_when_position_std_m is not None:
                 std = self._graph.position_std_m(k)
@@ -193,16 +242,15 @@ class KissLocalizer(Localizer):
                     due, reason = True, "covariance"
         if due:
             fix, why_not = self._try_fix(cloud)
+            diag["fix_reason"] = reason
             if fix is None:
                 self._rejected_fixes.append(k)
                 diag["fix_rejected"] = why_not
             elif anchored:
-                self._add_fix(k, fix)
-                self._graph.update()
-                diag.update(fix=True, fix_reason=reason)
+                self._use_fix(k, fix, diag)
             else:
-                self._anchor(k, fix)
-                diag.update(fix=True, fix_reason=reason)
+                self._start_segment(0, [(k, fix)])
+                diag["fix"] = True
         diag["anchored"] = self._graph is not None
         self._diagnostics = diag
         if self._graph is None:
@@ -219,11 +267,12 @@ class KissLocalizer(Localizer):
     def sequence_outputs(self) -> dict[str, Any]:
         """smoothed_poses (K, 4, 4): final iSAM2 estimate of every frame (NaN when never anchored);
         online_poses (K, 4, 4): what localize() returned (NaN where it raised); odometry_poses
-        (K, 4, 4): raw KISS-ICP T_odom_sensor; fix_frames / rejected_fix_frames: frame numbers."""
+        (K, 4, 4): raw KISS-ICP T_odom_sensor; fix_frames / rejected_fix_frames / reanchor_frames /
+        segment_starts: frame numbers."""
         count = len(self._odom_poses)
         smoothed = np.full((count, 4, 4), np.nan)
-        if self._graph is not None:
-            for key, matrix in self._graph.all_estimates().items():
+        for _, graph in self._segments:  # later segments overwrite the frames they re-anchored
+            for key, matrix in graph.all_estimates().items():
                 smoothed[key] = _orthonormalised(matrix)
         online = np.full((count, 4, 4), np.nan)
         for i, matrix in enumerate(self._online):
@@ -231,4 +280,6 @@ class KissLocalizer(Localizer):
                 online[i] = matrix
         return {"smoothed_poses": smoothed, "online_poses": online,
                 "odometry_poses": np.array(self._odom_poses).reshape(count, 4, 4),
-                "fix_frames": list(self._fix_frames), "rejected_fix_frames": list(self._rejected_fixes)}
+                "fix_frames": list(self._fix_frames), "rejected_fix_frames": list(self._rejected_fixes),
+                "reanchor_frames": list(self._reanchor_frames),
+                "segment_starts": [first for first, _ in self._segments]}

@@ -121,7 +121,47 @@ def test_gtsam_smoothing_with_fixes_beats_kiss_odometry_alone(street, tmp_path):
     smoothed_error = mean_error(fused_out["smoothed_poses"], truth)
     assert online_error < 0.6 * odometry_error, (online_error, odometry_error)
     assert smoothed_error < online_error, (smoothed_error, online_error)
-    assert sum(bool(d["fix"]) for d in diagnostics) == len(fused_out["fix_frames"])
+    reanchors = len(fused_out["reanchor_frames"])  # a re-anchor adds two fixes on one frame
+    assert sum(bool(d["fix"]) for d in diagnostics) + reanchors == len(fused_out["fix_frames"])
+
+
+class ScriptedOdometry:
+    """Stands in for KISS-ICP: truth-based T_odom_sensor that loses `jump_m` metres at `break_at`."""
+
+    def __init__(self, truth: np.ndarray, break_at: int, jump_m: float):
+        self.truth, self.break_at, self.jump_m, self.k = truth, break_at, jump_m, 0
+
+    def reset(self):
+        self.k = 0
+
+    def register(self, points):
+        pose = np.linalg.inv(self.truth[0]) @ self.truth[self.k]
+        if self.k >= self.break_at:
+            pose = pose.copy()
+            pose[0, 3] += self.jump_m
+        self.k += 1
+        return pose
+
+
+def test_broken_odometry_is_re_anchored_by_two_agreeing_fixes_and_outliers_are_gated(street, tmp_path):
+    from locbench_kiss.config import KissConfig
+    from locbench_kiss.localizer import KissLocalizer
+
+    query = street.query_sequence
+    truth = query.frame_poses
+    oracle = OracleFixes([query], noise_m=0.05, noise_deg=0.1, outlier_every=4, outlier_m=12.0)
+    loc = KissLocalizer(KissConfig(fix_every_frames=5, fix_when_position_std_m=None), global_localizer=oracle)
+    loc.fit([street.map_sequence], FitContext(tmp_path))
+    loc.reset(query)
+    loc._odometry = ScriptedOdometry(truth, break_at=42, jump_m=6.0)
+    errors = [np.linalg.norm(loc.localize(f.cloud).translation - f.pose.translation) for f in list(query)[:80]]
+    out = loc.sequence_outputs()
+    assert len(out["reanchor_frames"]) == 1 and 45 <= out["reanchor_frames"][0] <= 52, out
+    assert out["segment_starts"][0] == 0 and out["segment_starts"][1] == out["reanchor_frames"][0] - 1
+    assert max(errors[:42]) < 0.5  # the 12 m outlier fixes (every 4th) were gated out
+    assert max(errors[55:]) < 0.5 and max(errors[42:45]) > 4  # lost at the break, found again
+    smoothed = out["smoothed_poses"]
+    assert np.max(np.linalg.norm(smoothed[55:80, :3, 3] - truth[55:80, :3, 3], axis=1)) < 0.5
 
 
 def test_frames_before_the_first_fix_raise_then_are_back_filled(street, tmp_path):
