@@ -36,6 +36,7 @@ from locbench.metrics import place_recognition_recall  # noqa: E402
 from locbench.protocols import FitContext  # noqa: E402
 from locbench.registry import DatasetOptions, Registry  # noqa: E402
 from locbench.types import PointCloud  # noqa: E402
+from locbench_retrieval.common import required_candidate_count  # noqa: E402
 
 
 def _registry() -> Registry:
@@ -153,27 +154,34 @@ def evaluate(method: str, overrides: dict, dataset, args, registry: Registry) ->
 
 
 def _scaled_search(localizer, method: str, size: int, clouds: list[np.ndarray]) -> dict:
-    """Search latency of the real database vs one padded to `size` entries, same queries, same run."""
+    """Search latency of the real database vs one padded to `size` entries, same queries, same
+    run. search_ms: index search + re-ranking + building the candidate list; index_search_ms: the
+    database search alone."""
     rng = np.random.default_rng(0)
     real = localizer.database
     padded = _pad_database(localizer, method, size, rng)
 
     def timed(database) -> tuple[float, str]:
         localizer.database = database
-        times = []
+        times, key_times = [], []
         for points in clouds:
             localizer.candidates(PointCloud(points))
-            times.append(localizer.frame_diagnostics()["search_ms"])
-        return float(np.median(times)), database.backend
+            diag = localizer.frame_diagnostics()
+            times.append(diag["search_ms"])
+            key_times.append(diag.get("index_search_ms", diag["search_ms"]))
+        return float(np.median(times)), database.backend, float(np.median(key_times))
 
     try:
         timed(padded)  # builds the index once (not timed)
-        real_ms, real_backend = timed(real)
-        padded_ms, padded_backend = timed(padded)
+        real_ms, real_backend, real_key_ms = timed(real)
+        padded_ms, padded_backend, padded_key_ms = timed(padded)
     finally:
         localizer.database = real
     return {"entries": len(padded), "queries": len(clouds), "backend": padded_backend,
             "search_ms_median": round(padded_ms, 3), "real_size_search_ms_median": round(real_ms, 3),
+            "index_search_ms_median": round(padded_key_ms, 3),
+            "real_size_index_search_ms_median": round(real_key_ms, 3),
+            "candidates_returned": required_candidate_count(len(padded)),
             "real_size_backend": real_backend, "ratio_to_real_size": round(padded_ms / real_ms, 2),
             "storage_bytes_at_scale": padded.storage_bytes()}
 

@@ -172,6 +172,7 @@ class ScanContextLocalizer(Localizer):
         pool = min(len(database), max(want, cfg.ring_key_candidates))
         _, indices = database.search(key, pool)
         indices = indices[0]
+        t_key = time.perf_counter()
         distances = shift_distances(descriptor, database.extras["scan_context"][indices])
         minimum, shift = best_shift(distances, cfg.yaw_refinement)
         order = np.argsort(minimum, kind="stable")[:want]
@@ -183,6 +184,7 @@ class ScanContextLocalizer(Localizer):
             result.append(Candidate(pose, float(minimum[i]), map_index))
         t2 = time.perf_counter()
         self._last_diagnostics = {"descriptor_ms": 1e3 * (t1 - t0), "search_ms": 1e3 * (t2 - t1),
+                                  "index_search_ms": 1e3 * (t_key - t1), "candidates": len(result),
                                   "best_distance": float(result[0].score),
                                   "points_in_range": inside}
         return result

@@ -271,10 +271,12 @@ class VladLocalizer(Localizer):
         t1 = time.perf_counter()
         want = required_candidate_count(len(database)) if k is None else max(1, int(k))
         distances, indices = database.search(descriptor, want)
+        t_index = time.perf_counter()
         result = [Candidate(Pose(database.poses[int(i)]), float(d), int(i))
                   for d, i in zip(distances[0], indices[0])]
         t2 = time.perf_counter()
         self._last_diagnostics = {"descriptor_ms": 1e3 * (t1 - t0), "search_ms": 1e3 * (t2 - t1),
+                                  "index_search_ms": 1e3 * (t_index - t1), "candidates": len(result),
                                   "best_distance": float(distances[0, 0])}
         return result
 
