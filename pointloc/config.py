@@ -66,7 +66,7 @@ class PointLocConfig(BaseModel):
     geometry_backend: Literal["auto", "torch", "open3d"] = "auto"
 
     # -- optimisation -------------------------------------------------------------------------------
-    epochs: int = Field(30, ge=1)
+    epochs: int = Field(12, ge=1)
     batch_size: int = Field(16, ge=1)
     learning_rate: float = Field(1e-3, gt=0.0)
     adam_betas: tuple[float, float] = (0.9, 0.999)
@@ -77,12 +77,15 @@ class PointLocConfig(BaseModel):
     learn_loss_weights: bool = True
     grad_clip_norm: float | None = Field(None, gt=0.0)
     max_train_seconds: float | None = Field(
-        None, gt=0.0, description="stop after the epoch that crosses this wall-clock budget "
+        840.0, gt=0.0, description="stop after the epoch that crosses this wall-clock budget "
                                   "(a safety cap; the selected model is the best validated one)")
     validate_every: int = Field(1, ge=1, description="epochs between validation passes")
     checkpoint_every: int = Field(1, ge=1, description="epochs between writes of last.pt")
-    selection_statistic: Literal["mean", "median"] = Field(
-        "mean", description="validation error statistic for model selection (outdoor: mean)")
+    selection_statistic: Literal["auto", "mean", "median"] = Field(
+        "auto", description="validation error statistic for model selection; 'auto': the "
+                            "reporting convention (median indoors, mean outdoors; mean if unknown)")
+    environment: Literal["unknown", "indoor", "outdoor"] = Field(
+        "unknown", description="set by the locbench adapter from the dataset")
     seed: int = 0
     device: str = Field("auto", description="'auto' (CUDA when present), 'cpu', 'cuda', 'cuda:1'")
     precision: Literal["fp32", "bf16"] = Field(
@@ -125,7 +128,8 @@ def paper_config(**overrides: Any) -> PointLocConfig:
     values: dict[str, Any] = dict(
         num_points=20480, sa_centres=[2048, 1024, 512, 256], sa_radii=[0.2, 0.4, 0.8, 1.2],
         sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True,
-        epochs=100, batch_size=32, lr_schedule="constant", precision="fp32")
+        epochs=100, batch_size=32, lr_schedule="constant", precision="fp32",
+        max_train_seconds=None)
     values.update(overrides)
     return PointLocConfig(**values)
 
@@ -137,7 +141,8 @@ def tiny_config(**overrides: Any) -> PointLocConfig:
         sa_samples=[8, 8, 8],
         sa_mlps=[[16, 16, 32], [32, 32], [32, 32]], ga_mlp=[32, 64], feature_dim=64,
         regressor_hidden=[64, 32, 16], dcp_embedding_dim=32, dgcnn_k=8, epochs=2, batch_size=4,
-        precision="fp32", progress=False, lr_schedule="constant", geometry_backend="torch")
+        precision="fp32", progress=False, lr_schedule="constant", geometry_backend="torch",
+        max_train_seconds=None)
     values.update(overrides)
     return PointLocConfig(**values)
 

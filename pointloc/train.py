@@ -289,7 +289,9 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
             if val_set is not None and ((epoch + 1) % config.validate_every == 0 or last_epoch):
                 poses = predict_scans(net, val_scans, normalizer, config, dev, max(config.batch_size, 8))
                 t_err, r_err = pose_errors(poses, val_set.poses)
-                stat = np.mean if config.selection_statistic == "mean" else np.median
+                median = config.selection_statistic == "median" or (
+                    config.selection_statistic == "auto" and config.environment == "indoor")
+                stat = np.median if median else np.mean
                 # Errors relative to the mean-pose yardstick, so metres and degrees weigh alike.
                 score = float(stat(t_err) / max(baseline[0], 1e-9) + stat(r_err) / max(baseline[1], 1e-9))
                 row.update(val_t_mean_m=float(t_err.mean()), val_t_median_m=float(np.median(t_err)),

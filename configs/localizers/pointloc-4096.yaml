@@ -26,7 +26,7 @@ jitter_m: 0.0
 max_train_scans: null
 pool_factor: 2.0
 geometry_backend: auto
-epochs: 30
+epochs: 12
 batch_size: 16
 learning_rate: 0.001
 adam_betas: [0.9, 0.999]
@@ -36,10 +36,11 @@ beta0: 0.0
 gamma0: -3.0
 learn_loss_weights: true
 grad_clip_norm: null
-max_train_seconds: null
+max_train_seconds: 840.0
 validate_every: 1
 checkpoint_every: 1
-selection_statistic: mean
+selection_statistic: auto
+environment: unknown
 seed: 0
 device: auto
 precision: bf16

@@ -4,7 +4,7 @@ architecture: pointloc
 num_points: 20480
 sa_centres: [2048, 1024, 512, 256]
 sa_radii: [0.2, 0.4, 0.8, 1.2]
-radius_scale: auto
+radius_scale: 1.0
 radius_reference_range_m: 2.0
 sa_samples: [64, 32, 16, 16]
 sa_mlps:
@@ -40,7 +40,8 @@ grad_clip_norm: null
 max_train_seconds: null
 validate_every: 1
 checkpoint_every: 1
-selection_statistic: mean
+selection_statistic: auto
+environment: unknown
 seed: 0
 device: auto
 precision: fp32

@@ -38,7 +38,8 @@ grad_clip_norm: null
 max_train_seconds: null
 validate_every: 1
 checkpoint_every: 1
-selection_statistic: mean
+selection_statistic: auto
+environment: unknown
 seed: 0
 device: auto
 precision: fp32

@@ -47,6 +47,8 @@ class PointLocPaperConfig(PointLocMethodConfig):
     batch_size: int = 32
     lr_schedule: Literal["constant", "cosine"] = "constant"
     precision: Literal["fp32", "bf16"] = "fp32"
+    radius_scale: float | Literal["auto"] = 1.0
+    max_train_seconds: float | None = None
 
 
 class DcpPointNetConfig(PointLocMethodConfig):

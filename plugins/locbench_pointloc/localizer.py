@@ -69,6 +69,8 @@ class PointLocLocalizer(Localizer):
             "seed": self.model_config.seed + int(context.seed),
             "progress": self.model_config.progress and context.progress,
             "threads": context.threads or self.model_config.threads,
+            "environment": context.environment if context.environment in ("indoor", "outdoor")
+            else self.model_config.environment,
         })
         device = context.device if context.device not in (None, "", "auto") else cfg.device
         self._device = device

@@ -92,3 +92,22 @@ def test_same_seed_same_weights_different_seed_different_weights(tmp_path):
     w = [load_checkpoint(r.model_path)["state_dict"] for r in runs]
     key = next(k for k in w[0] if k.endswith("weight"))
     assert torch.equal(w[0][key], w[1][key]) and not torch.equal(w[0][key], w[2][key])
+
+
+def test_auto_radius_scale_follows_the_scan_size_and_is_stored(tmp_path):
+    train_set, _ = _tiny_sets()
+    big = ScanSet([p * 5.0 for p in train_set.points], train_set.poses)
+    scales = []
+    for name, scans in [("small", train_set), ("big", big)]:
+        result = train(tiny_config(epochs=1, radius_scale="auto"), scans, None, tmp_path / name)
+        scales.append(load_checkpoint(result.model_path)["config"]["radius_scale"])
+    assert all(isinstance(s, float) for s in scales)
+    assert abs(scales[1] / scales[0] - 5.0) < 0.1
+
+
+def test_time_cap_stops_early_and_still_leaves_a_model(tmp_path):
+    train_set, val_set = _tiny_sets()
+    result = train(tiny_config(epochs=50, max_train_seconds=1e-3), train_set, val_set, tmp_path)
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert len(rows) == 1 and result.best_epoch == 0
+    assert load_checkpoint(result.model_path)["epoch"] == 0
