@@ -607,6 +607,7 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
 
     results = build_results(folder, config, dataset, queries, entries)
     folder.write_results(results)
+    _finish_calibration(run_dir / "manifest.json")
     if config.reports:
         try:
             from locbench.reports import write_reports
@@ -727,6 +728,18 @@ def _run_method_isolated(config: RunConfig, entry: MethodEntry, folder: RunFolde
                                                   "peak_rss_bytes": None, "trains": None}
     folder.write_method(entry.name, {**previous, "status": "failed", "isolated": True,
                                      "error": f"isolated process: {killed_for}"})
+
+
+def _finish_calibration(manifest_path: Path) -> None:
+    """Time the calibration workload again at the end, so latency gates see load during the run."""
+    try:
+        from locbench.reports.calibration import finish_calibration
+    except ImportError:
+        return
+    manifest = json.loads(manifest_path.read_text())
+    if "calibration" in manifest:
+        manifest["calibration"] = finish_calibration(manifest["calibration"])
+        write_json(manifest_path, manifest)
 
 
 def _link_latest(run_dir: Path) -> None:
