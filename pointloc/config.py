@@ -60,6 +60,11 @@ class PointLocConfig(BaseModel):
     resample_each_epoch: bool = Field(
         True, description="draw a fresh random subset of num_points per scan every epoch")
     jitter_m: float = Field(0.0, ge=0.0, description="std of Gaussian point jitter in training, m")
+    yaw_augmentation_deg: float = Field(
+        0.0, ge=0.0, le=180.0,
+        description="training augmentation: turn each scan by a random yaw in +-this about the "
+                    "sensor z axis and its label pose by the inverse (what a 360-degree sensor at "
+                    "the same place would see when turned); 0 = off")
     max_train_scans: int | None = Field(None, ge=1, description="cap (uniform stride) on scans")
     pool_factor: float = Field(2.0, ge=1.0, description="points kept per training scan, "
                                                         "as a multiple of num_points (resampling pool)")

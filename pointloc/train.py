@@ -142,16 +142,30 @@ def _pools(scans: ScanSet, config: PointLocConfig) -> list[np.ndarray]:
 
 
 def _epoch_batch(pools: list[np.ndarray], indices: np.ndarray, config: PointLocConfig,
-                 epoch: int) -> np.ndarray:
+                 epoch: int, poses: np.ndarray | None = None):
+    """Sampled (and augmented) xyz [B, N, 3]; with `poses` [M, 4, 4] also the batch's label poses
+    [B, 4, 4] (changed by yaw augmentation)."""
     draw = epoch if config.resample_each_epoch else 0
-    batch = []
+    batch, labels = [], []
     for i in indices:
         rng = np.random.default_rng([config.seed, draw, int(i)])
         xyz = sample_points(pools[i], config.num_points, rng)
         if config.jitter_m > 0:
             xyz = xyz + rng.normal(0.0, config.jitter_m, xyz.shape).astype(np.float32)
+        pose = poses[i] if poses is not None else None
+        if config.yaw_augmentation_deg > 0:
+            yaw = np.radians(rng.uniform(-config.yaw_augmentation_deg, config.yaw_augmentation_deg))
+            c, s = np.cos(yaw), np.sin(yaw)
+            turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            xyz = (xyz @ turn.T.astype(np.float32)).astype(np.float32)  # p' = Rz p
+            if pose is not None:
+                pose = pose.copy()
+                pose[:3, :3] = pose[:3, :3] @ turn.T  # T' = T Rz^-1: same world points
         batch.append(xyz)
-    return np.stack(batch)
+        labels.append(pose)
+    if poses is None:
+        return np.stack(batch)
+    return np.stack(batch), np.stack(labels)
 
 
 class _TensorBoard:
@@ -261,10 +275,15 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
             indices = mine[start:start + config.batch_size]
             if len(indices) < 2:
                 continue  # BatchNorm cannot train on one sample
-            x = torch.from_numpy(_epoch_batch(pools, indices, config, epoch)).to(dev)
+            xyz, label_poses = _epoch_batch(pools, indices, config, epoch, train_set.poses)
+            x = torch.from_numpy(xyz).to(dev)
             geometry = net.geometry(x)
-            t_true = torch.from_numpy(t_targets[indices]).to(dev)
-            q_true = torch.from_numpy(q_targets[indices]).to(dev)
+            if config.yaw_augmentation_deg > 0:
+                t_np, q_np = normalizer.encode(label_poses)
+            else:
+                t_np, q_np = t_targets[indices], q_targets[indices]
+            t_true = torch.from_numpy(t_np).to(dev)
+            q_true = torch.from_numpy(q_np).to(dev)
             loss, parts = step_module(x, geometry, t_true, q_true)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

@@ -26,11 +26,13 @@ from pointloc.train import train
 MODEL_FILE = "model.pt"
 
 
-def collect_scans(sequences: list[Sequence], config: PointLocConfig, seed: int,
-                  log=None) -> ScanSet | None:
-    """Frames of the sequences as resampling pools of pool_factor * num_points xyz points each
-    (bounded memory), with their ground-truth poses. None when there are no frames."""
-    pool = int(round(config.pool_factor * config.num_points))
+def pool_size(config: PointLocConfig) -> int:
+    return int(round(config.pool_factor * config.num_points))
+
+
+def collect_scans(sequences: list[Sequence], pool: int, seed: int, log=None) -> ScanSet | None:
+    """Frames of the sequences as random pools of at most `pool` xyz points each (bounded memory),
+    with their ground-truth poses. None when there are no frames."""
     points, poses = [], []
     started = time.perf_counter()
     for s, seq in enumerate(sequences):
@@ -74,10 +76,10 @@ class PointLocLocalizer(Localizer):
         })
         device = context.device if context.device not in (None, "", "auto") else cfg.device
         self._device = device
-        train_set = collect_scans(map_sequences, cfg, cfg.seed, context.logger)
+        train_set = collect_scans(map_sequences, pool_size(cfg), cfg.seed, context.logger)
         if train_set is None:
             raise LocalizerError("pointloc: the map sequences hold no frames to train on")
-        val_set = collect_scans(context.validation, cfg, cfg.seed, context.logger)
+        val_set = collect_scans(context.validation, pool_size(cfg), cfg.seed, context.logger)
         if val_set is None:
             context.logger.warning("pointloc: no validation split; keeping the last epoch")
         work_dir = Path(context.work_dir) / "pointloc"

@@ -111,3 +111,18 @@ def test_time_cap_stops_early_and_still_leaves_a_model(tmp_path):
     rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
     assert len(rows) == 1 and result.best_epoch == 0
     assert load_checkpoint(result.model_path)["epoch"] == 0
+
+
+def test_yaw_augmentation_keeps_world_points_where_they_were():
+    poses = random_poses(3, seed=9)
+    scans = scans_from_poses(poses, count=300)
+    config = tiny_config(yaw_augmentation_deg=180.0, pool_factor=1.0, num_points=300)
+    pools = _pools(ScanSet(scans, poses), config)
+    plain, _ = _epoch_batch(pools, np.arange(3), tiny_config(pool_factor=1.0, num_points=300), 0, poses)
+    turned, new_poses = _epoch_batch(pools, np.arange(3), config, 0, poses)
+    assert not np.allclose(turned, plain, atol=1e-3)
+    for xyz0, xyz1, p0, p1 in zip(plain, turned, poses, new_poses):
+        world0 = xyz0 @ p0[:3, :3].T + p0[:3, 3]
+        world1 = xyz1 @ p1[:3, :3].T + p1[:3, 3]
+        np.testing.assert_allclose(world1, world0, atol=1e-4)
+        np.testing.assert_allclose(p1[:3, 3], p0[:3, 3])
