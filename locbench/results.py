@@ -176,6 +176,17 @@ class RunFolder:
     def poses_path(self, method: str, sequence: str, fmt: str) -> Path:
         return self.root / "poses" / safe_name(method) / f"{safe_name(sequence)}.{fmt}.txt"
 
+    def heartbeat_path(self, method: str) -> Path:
+        """Touched per frame by an isolated method's process (the parent's watchdog reads it)."""
+        return self.root / "methods" / f".{safe_name(method)}.heartbeat"
+
+    def remove_temporaries(self) -> list[Path]:
+        """Delete the `.NAME.XXXX.tmp` files of atomic writes that a killed process left behind."""
+        stale = [p for p in self.root.rglob(".*.tmp") if p.is_file() and not p.is_symlink()]
+        for p in stale:
+            p.unlink(missing_ok=True)
+        return stale
+
     # -- per (method, sequence) ---------------------------------------------------------------
     def write_sequence(self, method: str, sequence: str, records: list[FrameRecord],
                        extra_poses: dict[str, np.ndarray] | None = None) -> None:

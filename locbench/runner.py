@@ -421,8 +421,11 @@ def _localize_all(localizer: Localizer, sequence: Sequence, iterator, gt: np.nda
         frame_index = int(sequence.indices[i])
         try:
             frame = sequence[i]
-        except LocbenchError as exc:  # an unreadable scan fails this frame only
-            records.append(FrameRecord(frame_index, timestamp, "failed", f"bad input: {exc}", float("nan"),
+        except Exception as exc:  # an unreadable scan fails this frame only, even when a reader has a bug
+            what = str(exc) if isinstance(exc, LocbenchError) else (
+                f"{sequence.source(i)} (sequence {sequence.name!r}, frame {frame_index}): unreadable "
+                f"({type(exc).__name__}: {exc})")
+            records.append(FrameRecord(frame_index, timestamp, "failed", f"bad input: {what}", float("nan"),
                                        None, gt[i] if gt is not None else None))
             continue
         est, reason, ms = localize_frame(localizer, frame.cloud, deadline)
@@ -584,6 +587,8 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
             raise ResultsError(f"{run_dir}: already holds a run; use --resume {run_dir} or another --out")
     run_dir.mkdir(parents=True, exist_ok=True)
     folder = RunFolder(run_dir)
+    if resume:
+        folder.remove_temporaries()  # left by a process killed between writing and renaming
     atomic_write_text(run_dir / "config.yaml", dump_yaml(json.loads(config.model_dump_json())))
     if not (resume and (run_dir / "manifest.json").is_file()):
         write_json(run_dir / "manifest.json", build_manifest(config, threads, plugins))
@@ -692,7 +697,7 @@ def _run_method_isolated(config: RunConfig, entry: MethodEntry, folder: RunFolde
     localizing, is recorded as failed; sequences it finished are kept."""
     import multiprocessing
 
-    heartbeat = folder.root / "methods" / f".{entry.name}.heartbeat"
+    heartbeat = folder.heartbeat_path(entry.name)
     heartbeat.parent.mkdir(parents=True, exist_ok=True)
     heartbeat.unlink(missing_ok=True)
     ctx = multiprocessing.get_context("spawn")
