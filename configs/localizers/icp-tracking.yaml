@@ -19,7 +19,7 @@ retrieval_config: {}
 num_candidates: 5
 num_threads: 1
 tracking_stages:
-- {voxel_scale: 2.0, max_correspondence_scale: 3.0, max_iterations: 20}
+- {voxel_scale: 4.0, max_correspondence_scale: 6.0, max_iterations: 10}
 - {voxel_scale: 1.0, max_correspondence_scale: 1.5, max_iterations: 20}
-reinit_fitness: 0.6
+reinit_fitness: 0.8
 constant_velocity: true

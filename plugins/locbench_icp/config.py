@@ -38,8 +38,11 @@ def default_stages() -> list[StageConfig]:
 
 
 def default_tracking_stages() -> list[StageConfig]:
+    # A constant-velocity prediction can be metres off in a turn at 5 m per frame: keep a coarse
+    # first pass with a wide pairing distance (a narrow one converged to wrong minima with a
+    # fitness that looked fine).
     return [
-        StageConfig(voxel_scale=2.0, max_correspondence_scale=3.0, max_iterations=20),
+        StageConfig(voxel_scale=4.0, max_correspondence_scale=6.0, max_iterations=10),
         StageConfig(voxel_scale=1.0, max_correspondence_scale=1.5, max_iterations=20),
     ]
 
@@ -79,6 +82,6 @@ class IcpTrackingConfig(IcpConfig):
     """Sequential ICP: previous estimate + constant velocity, global re-initialisation on low fitness."""
 
     tracking_stages: list[StageConfig] = Field(default_factory=default_tracking_stages)
-    reinit_fitness: float = Field(0.6, ge=0, le=1, description="tracking result below this inlier "
+    reinit_fitness: float = Field(0.8, ge=0, le=1, description="tracking result below this inlier "
                                   "ratio (or not converged) triggers a global re-initialisation")
     constant_velocity: bool = Field(True, description="predict with the last inter-frame motion")

@@ -47,6 +47,8 @@ class KissConfig(StrictModel):
     fix_consistency_m: float = Field(1.0, gt=0, description="two suspect fixes whose relative motion "
                                      "agrees with odometry within this re-anchor the graph")
     fix_consistency_deg: float = Field(3.0, gt=0)
+    bootstrap_fixes: int = Field(2, ge=0, description="extra fixes on the frames right after the "
+                                 "anchor, so a stuck start of the odometry is caught at once")
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
 
     def resolved(self, environment: str) -> dict[str, float]:

@@ -16,7 +16,12 @@ Odometry can break (KISS-ICP loses track on long steps or sparse scans); a Huber
 reject the *correct* fixes as outliers. So a fix farther than the gate (fix_gate_m / fix_gate_deg)
 from the current estimate is held as *suspect* and another fix is asked for at the next frame; when
 two suspects agree with each other through the odometry between them, the graph is re-anchored: a
-new segment starts at the first suspect (the old segment keeps the frames before it).
+new segment starts at the first suspect (the old segment keeps the frames before it). When instead
+the fixes of three consecutive frames agree with each other (constant velocity) but not with the
+odometry, the odometry is what failed (KISS-ICP can stall for many frames when it starts without a
+velocity at several metres per frame): KISS-ICP is restarted from the current scan with the fixes'
+velocity and a new segment starts there. `bootstrap_fixes` extra fixes right after the anchor
+make that check possible at the start of every sequence.
 """
 
 from __future__ import annotations
@@ -120,6 +125,9 @@ class KissLocalizer(Localizer):
         self._segments: list[tuple[int, Any]] = []  # (first frame, PoseGraph), oldest first
         self._suspect: tuple[int, np.ndarray] | None = None
         self._reanchor_frames: list[int] = []
+        self._restart_frames: list[int] = []
+        self._recent_fixes: dict[int, np.ndarray] = {}  # frame -> fix (accepted or suspect)
+        self._bootstrap_until = -1
         self._odom_poses: list[np.ndarray] = []
         self._online: list[np.ndarray | None] = []
         self._fix_frames: list[int] = []
@@ -191,9 +199,19 @@ class KissLocalizer(Localizer):
         angle = np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1.0, 1.0)))
         return bool(np.linalg.norm(d[:3, 3]) > metres or angle > degrees)
 
-    def _use_fix(self, k: int, fix: np.ndarray, diag: dict) -> None:
-        """Add a fix, hold it as suspect, or re-anchor on two agreeing suspects (see module doc)."""
+    def _fixes_move_steadily(self, k: int) -> bool:
+        """Fixes at k-2, k-1, k exist and agree with a constant velocity."""
+        fixes = [self._recent_fixes.get(i) for i in (k - 2, k - 1, k)]
+        if any(f is None for f in fixes):
+            return False
+        first, second = np.linalg.inv(fixes[0]) @ fixes[1], np.linalg.inv(fixes[1]) @ fixes[2]
+        return not self._far_apart(first, second, self.config.fix_consistency_m, self.config.fix_consistency_deg)
+
+    def _use_fix(self, k: int, fix: np.ndarray, diag: dict, cloud: PointCloud) -> None:
+        """Add a fix, hold it as suspect, or re-anchor (see the module doc)."""
         cfg = self.config
+        self._recent_fixes = {i: f for i, f in self._recent_fixes.items() if i >= k - 2}
+        self._recent_fixes[k] = fix
         if not self._far_apart(self._graph.estimate(k), fix, cfg.fix_gate_m, cfg.fix_gate_deg):
             self._add_fix(k, fix)
             self._graph.update()
@@ -210,6 +228,14 @@ class KissLocalizer(Localizer):
                 self._suspect = None
                 diag.update(fix=True, reanchored=True)
                 return
+        if self._fixes_move_steadily(k):
+            velocity = np.linalg.inv(self._recent_fixes[k - 1]) @ fix
+            self._odometry.restart(cloud.points, self._odom_poses[k], velocity)
+            self._start_segment(k, [(k, fix)])
+            self._restart_frames.append(k)
+            self._suspect = None
+            diag.update(fix=True, odometry_restarted=True)
+            return
         self._suspect = (k, fix)
         self._rejected_fixes.append(k)
         diag["fix_rejected"] = "disagrees with the estimate beyond the gate; held as suspect"
@@ -233,6 +259,8 @@ class KissLocalizer(Localizer):
         if anchored and cfg.fixes:
             if self._suspect is not None:
                 due, reason = True, "suspect"
+            elif k <= self._bootstrap_until:
+                due, reason = True, "bootstrap"
             elif k - self._last_fix_frame >= cfg.fix_every_frames:
                 due, reason = True, "schedule"
             elif cfg.fix_when_position_std_m is not None:
@@ -247,9 +275,11 @@ class KissLocalizer(Localizer):
                 self._rejected_fixes.append(k)
                 diag["fix_rejected"] = why_not
             elif anchored:
-                self._use_fix(k, fix, diag)
+                self._use_fix(k, fix, diag, cloud)
             else:
                 self._start_segment(0, [(k, fix)])
+                self._recent_fixes = {k: fix}
+                self._bootstrap_until = k + cfg.bootstrap_fixes
                 diag["fix"] = True
         diag["anchored"] = self._graph is not None
         self._diagnostics = diag
@@ -268,7 +298,7 @@ class KissLocalizer(Localizer):
         """smoothed_poses (K, 4, 4): final iSAM2 estimate of every frame (NaN when never anchored);
         online_poses (K, 4, 4): what localize() returned (NaN where it raised); odometry_poses
         (K, 4, 4): raw KISS-ICP T_odom_sensor; fix_frames / rejected_fix_frames / reanchor_frames /
-        segment_starts: frame numbers."""
+        odometry_restart_frames / segment_starts: frame numbers."""
         count = len(self._odom_poses)
         smoothed = np.full((count, 4, 4), np.nan)
         for _, graph in self._segments:  # later segments overwrite the frames they re-anchored
@@ -282,4 +312,5 @@ class KissLocalizer(Localizer):
                 "odometry_poses": np.array(self._odom_poses).reshape(count, 4, 4),
                 "fix_frames": list(self._fix_frames), "rejected_fix_frames": list(self._rejected_fixes),
                 "reanchor_frames": list(self._reanchor_frames),
+                "odometry_restart_frames": list(self._restart_frames),
                 "segment_starts": [first for first, _ in self._segments]}

@@ -32,6 +32,19 @@ class KissOdometry:
     def reset(self) -> None:
         self._odometry = KissICP(config=self._config)
 
+    def restart(self, points_sensor: np.ndarray, T_odom_sensor: np.ndarray, velocity: np.ndarray) -> None:
+        """Forget the local map and start again from this scan, placed at T_odom_sensor (so the
+        odometry frame stays the same), with `velocity` (T_prev^-1 T_current of one frame) as the
+        motion prediction for the next scan. Used when the odometry has lost track."""
+        self._odometry = KissICP(config=self._config)
+        xyz = np.ascontiguousarray(points_sensor[:, :3], dtype=np.float64)
+        frame = self._odometry.preprocessor.preprocess(xyz, np.array([]), np.eye(4))
+        _, frame_downsample = self._odometry.voxelize(frame)
+        pose = np.asarray(T_odom_sensor, dtype=np.float64)
+        self._odometry.local_map.update(frame_downsample, pose)
+        self._odometry.last_pose = pose.copy()
+        self._odometry.last_delta = np.asarray(velocity, dtype=np.float64).copy()
+
     def register(self, points_sensor: np.ndarray) -> np.ndarray:
         xyz = np.ascontiguousarray(points_sensor[:, :3], dtype=np.float64)
         self._odometry.register_frame(xyz, np.array([]))

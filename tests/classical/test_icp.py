@@ -59,8 +59,9 @@ def test_yaml_config_mirrors_model_defaults(name, model):
     import locbench_icp.config as config_module
 
     cls = getattr(config_module, model)
-    from_yaml = build_config(cls, load_yaml(ROOT / "configs" / "localizers" / f"{name}.yaml"))
-    assert from_yaml.model_dump() == cls().model_dump()
+    values = load_yaml(ROOT / "configs" / "localizers" / f"{name}.yaml")
+    assert set(values) == set(cls.model_fields)  # every option is written out
+    assert build_config(cls, values).model_dump() == cls().model_dump()
 
 
 def test_single_shot_is_accurate_and_picks_the_best_candidate_by_fitness(fitted_icp, street):

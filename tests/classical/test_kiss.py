@@ -71,8 +71,9 @@ def test_yaml_config_mirrors_model_defaults(name, model):
     import locbench_kiss.config as config_module
 
     cls = getattr(config_module, model)
-    from_yaml = build_config(cls, load_yaml(ROOT / "configs" / "localizers" / f"{name}.yaml"))
-    assert from_yaml.model_dump() == cls().model_dump()
+    values = load_yaml(ROOT / "configs" / "localizers" / f"{name}.yaml")
+    assert set(values) == set(cls.model_fields)  # every option is written out
+    assert build_config(cls, values).model_dump() == cls().model_dump()
 
 
 def test_registry_lists_kiss_methods_as_sequential():
@@ -112,7 +113,7 @@ def test_gtsam_smoothing_with_fixes_beats_kiss_odometry_alone(street, tmp_path):
     fused, fused_online, diagnostics, fused_oracle = run_kiss(street, True, tmp_path / "fused")
     alone_out, fused_out = alone.sequence_outputs(), fused.sequence_outputs()
     assert alone_oracle.calls == 1 and alone_out["fix_frames"] == [0]
-    assert len(fused_out["fix_frames"]) >= len(truth) // 10 and fused_out["fix_frames"][:2] == [0, 10]
+    assert len(fused_out["fix_frames"]) >= len(truth) // 10 and fused_out["fix_frames"][:4] == [0, 1, 2, 12]  # anchor, 2 bootstrap, schedule
     for key in ("smoothed_poses", "online_poses", "odometry_poses"):
         assert fused_out[key].shape == (len(truth), 4, 4) and np.isfinite(fused_out[key]).all()
     assert np.array_equal(fused_out["online_poses"], fused_online)
@@ -133,6 +134,9 @@ class ScriptedOdometry:
 
     def reset(self):
         self.k = 0
+
+    def restart(self, points, T_odom_sensor, velocity):
+        raise AssertionError("the odometry kept moving steadily: it must not be restarted")
 
     def register(self, points):
         pose = np.linalg.inv(self.truth[0]) @ self.truth[self.k]
@@ -255,3 +259,66 @@ def test_kiss_odometry_runs_on_kitti_mini(seq):
     end_error = np.linalg.norm((np.linalg.inv(truth[0]) @ truth[-1])[:3, 3] - estimate[-1][:3, 3])
     assert max(errors) < 0.1, errors
     assert end_error < 0.05 * max(travelled, 1.0), (end_error, travelled)
+
+
+class StalledOdometry:
+    """Stands in for KISS-ICP that stalls at the start (reports no motion) until restarted with a
+    velocity, after which it follows the truth."""
+
+    def __init__(self, truth: np.ndarray):
+        self.truth, self.k, self.restarted_at, self.base = truth, 0, None, np.eye(4)
+
+    def reset(self):
+        self.k, self.restarted_at = 0, None
+
+    def restart(self, points, T_odom_sensor, velocity):
+        self.restarted_at, self.base = self.k - 1, np.asarray(T_odom_sensor)
+        assert np.linalg.norm(velocity[:3, 3]) > 0.5  # the fixes' velocity: about 1 m per frame
+
+    def register(self, points):
+        k, self.k = self.k, self.k + 1
+        if self.restarted_at is None:
+            return np.eye(4)
+        return self.base @ np.linalg.inv(self.truth[self.restarted_at]) @ self.truth[k]
+
+
+def test_stalled_odometry_is_restarted_from_three_steady_fixes(street, tmp_path):
+    from locbench_kiss.config import KissConfig
+    from locbench_kiss.localizer import KissLocalizer
+
+    query = street.query_sequence
+    oracle = OracleFixes([query], noise_m=0.02, noise_deg=0.05)
+    loc = KissLocalizer(KissConfig(fix_gate_m=0.5), global_localizer=oracle)
+    loc.fit([street.map_sequence], FitContext(tmp_path))
+    loc.reset(query)
+    loc._odometry = StalledOdometry(query.frame_poses)
+    errors = [np.linalg.norm(loc.localize(f.cloud).translation - f.pose.translation) for f in list(query)[:40]]
+    out = loc.sequence_outputs()
+    assert out["odometry_restart_frames"] and out["odometry_restart_frames"][0] <= 4, out
+    assert max(errors[out["odometry_restart_frames"][0]:]) < 0.3, errors
+
+
+def _restart_errors(street, velocity_known: bool) -> list[float]:
+    from locbench_kiss.odometry import KissOdometry
+
+    query = street.query_sequence
+    truth = query.frame_poses
+    odometry = KissOdometry(max_range_m=100.0, min_range_m=1.0, voxel_size_m=0.5)
+    poses = [odometry.register(query[k].points) for k in range(3)]
+    anchor = poses[-1].copy()
+    anchor[0, 3] += 3.0  # wherever the lost odometry thought it was: the frame must carry on from it
+    velocity = np.linalg.inv(truth[1]) @ truth[2] if velocity_known else np.eye(4)
+    odometry.restart(query[2].points, anchor, velocity)
+    errors = []
+    for k in range(3, 15):
+        pose = odometry.register(query[k].points)
+        expected = anchor @ np.linalg.inv(truth[2]) @ truth[k]
+        errors.append(float(np.linalg.norm(pose[:3, 3] - expected[:3, 3])))
+    return errors
+
+
+def test_kiss_odometry_restart_keeps_its_frame_and_uses_the_velocity(street):
+    with_velocity = _restart_errors(street, True)
+    from_rest = _restart_errors(street, False)
+    assert max(with_velocity) < 0.5 and with_velocity[-1] < 0.05 * 12, with_velocity
+    assert with_velocity[-1] < 0.7 * from_rest[-1], (with_velocity, from_rest)
