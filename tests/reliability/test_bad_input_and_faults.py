@@ -20,7 +20,7 @@ from locbench.testing import tiny_dataset
 from locbench.types import Pose
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import kitti_lines, pose  # noqa: E402
+from dataset_writers import kitti_lines, pose
 
 
 class NoConfig(StrictModel):

@@ -6,8 +6,8 @@ import pytest
 pytestmark = pytest.mark.filterwarnings("ignore:Detected pickle protocol")
 torch = pytest.importorskip("torch")
 
-from pointloc.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
-from pointloc.errors import CheckpointError  # noqa: E402
+from pointloc.checkpoint import load_checkpoint, save_checkpoint
+from pointloc.errors import CheckpointError
 
 
 class Evil:
@@ -42,8 +42,9 @@ def test_a_damaged_checkpoint_is_a_checkpoint_error(tmp_path, damage):
 def _vlad_state_with_payload(tmp_path):
     import json
 
-    from locbench.plugins import load_plugins
     from locbench_retrieval.vlad import STATE_VERSION
+
+    from locbench.plugins import load_plugins
 
     spec = load_plugins(autoload=False).registry.localizer("vlad")
     localizer = spec.create(spec.make_config())

@@ -11,8 +11,15 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from locbench.datasets.common import (read_bin_blocks, read_bin_rows, read_pose_file, read_times,
-                                      write_kitti_poses, write_times, xyzrpy_to_matrix)
+from locbench.datasets.common import (
+    read_bin_blocks,
+    read_bin_rows,
+    read_pose_file,
+    read_times,
+    write_kitti_poses,
+    write_times,
+    xyzrpy_to_matrix,
+)
 from locbench.datasets.folder import read_scan_file
 from locbench.datasets.kitti import read_calib_tr
 from locbench.datasets.nclt import RECORD, read_ground_truth, read_nclt_scan
@@ -23,7 +30,7 @@ from locbench.results import RunFolder
 from locbench.types import Pose, pose_problem, rotation_to_quaternion
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import encode_velodyne_png  # noqa: E402
+from dataset_writers import encode_velodyne_png
 
 # tmp_path is function-scoped; each example writes its own file name under it, which is fine.
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

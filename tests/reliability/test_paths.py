@@ -19,7 +19,7 @@ from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence  # noqa: E402
+from dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence
 
 OUTSIDE = "outside the dataset root"
 
