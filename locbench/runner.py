@@ -672,6 +672,7 @@ def _isolated_worker(config_json: str, method: str, run_dir: str, resume: bool, 
     """Child-process body of an isolated method: rebuild the registry and dataset, run the method."""
     from locbench.plugins import load_plugins
 
+    _die_with_parent()
     config = RunConfig.model_validate_json(config_json)
     registry = load_plugins().registry
     entry = {e.name: e for e in config.method_entries()}[method]
@@ -688,6 +689,18 @@ def _isolated_worker(config_json: str, method: str, run_dir: str, resume: bool, 
 
     _run_method(config, entry, spec, method_config, dataset, queries, todo, folder, registry=registry,
                 threads=threads, progress=progress, say=lambda msg: print(msg, flush=True), on_frame=on_frame)
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to kill this process when its parent dies (PR_SET_PDEATHSIG), so an isolated
+    method never outlives a killed run and races a later --resume. A no-op elsewhere."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def _run_method_isolated(config: RunConfig, entry: MethodEntry, folder: RunFolder, *, resume: bool,

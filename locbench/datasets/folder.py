@@ -41,8 +41,13 @@ def read_scan_file(path: Path, frame: int | None = None) -> np.ndarray:
     if ext == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise DatasetError(f"not a readable .npy array ({exc})", path=path, frame=frame) from exc
+        except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty file
+            raise DatasetError(f"not a readable .npy array ({exc or type(exc).__name__})",
+                               path=path, frame=frame) from exc
+        if not isinstance(arr, np.ndarray) or not (np.issubdtype(arr.dtype, np.floating)
+                                                   or np.issubdtype(arr.dtype, np.integer)):
+            raise DatasetError(f"expected a real-valued numeric array, got dtype {getattr(arr, 'dtype', '?')}",
+                               path=path, frame=frame)
         if arr.ndim != 2 or arr.shape[1] not in (3, 4):
             raise DatasetError(f"expected an (N, 3) or (N, 4) array, got shape {arr.shape}",
                                path=path, frame=frame)

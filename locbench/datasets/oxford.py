@@ -47,7 +47,7 @@ def decode_velodyne_png(path: Path, frame: int | None = None) -> np.ndarray:
     try:
         with Image.open(path) as im:
             raw = np.asarray(im)
-    except OSError as exc:
+    except (OSError, ValueError, SyntaxError) as exc:  # Pillow raises all three for corrupt files
         raise DatasetError(f"not a readable PNG ({exc})", path=path, frame=frame) from exc
     if raw.ndim != 2 or raw.shape[0] != 106 or raw.dtype != np.uint8:
         raise DatasetError(f"expected a 106 x N uint8 raw velodyne image, got {raw.shape} {raw.dtype}",

@@ -3,7 +3,6 @@ float precision; garbage, appended or truncated bytes give DatasetError naming t
 line, for text formats), never another exception."""
 
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +28,7 @@ from locbench.errors import DatasetError
 from locbench.results import RunFolder
 from locbench.types import Pose, pose_problem, rotation_to_quaternion
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import encode_velodyne_png
+from tests.datasets.dataset_writers import encode_velodyne_png
 
 # tmp_path is function-scoped; each example writes its own file name under it, which is fine.
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -306,8 +304,6 @@ def test_npy_round_trip_and_truncation(tmp_path, pts, columns, cut):
         read_scan_file(path, frame=0)
 
 
-@pytest.mark.xfail(strict=True, reason="folder.read_scan_file: an empty .npy raises EOFError and a string "
-                   "array ValueError from astype, not DatasetError (datasets owner to fix)")
 @pytest.mark.parametrize("content", ["empty", "strings"])
 def test_unreadable_npy_is_a_dataset_error(tmp_path, content):
     path = tmp_path / "000000.npy"
@@ -339,9 +335,6 @@ def test_truncated_or_appended_png_never_crashes(tmp_path, cut, tail):
         assert_dataset_error_or_ok(lambda p: decode_velodyne_png(p, frame=0), path)
 
 
-@pytest.mark.xfail(strict=True, reason="oxford.decode_velodyne_png catches only OSError; Pillow raises "
-                   "ValueError ('Truncated IHDR chunk') or SyntaxError ('broken PNG file') for corrupt "
-                   "chunks (datasets owner to fix)")
 def test_png_with_a_corrupt_header_is_a_dataset_error(tmp_path):
     path = _png(tmp_path)
     data = bytearray(path.read_bytes())
