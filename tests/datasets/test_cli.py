@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from locbench.datasets.cli import app
-from dataset_writers import pose, random_scan, write_folder_sequence
+from .dataset_writers import pose, random_scan, write_folder_sequence
 
 runner = CliRunner()
 

@@ -8,7 +8,7 @@ import pytest
 
 from locbench.datasets.folder import load_folder
 from locbench.errors import DatasetError
-from dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence
+from .dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence
 
 
 @pytest.mark.parametrize("ext", [".bin", ".npy", ".pcd", ".ply"])

@@ -10,7 +10,7 @@ from locbench.datasets.oxford import decode_velodyne_png, load_oxford
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
 from locbench.types import rotation_to_quaternion
-from dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
+from .dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
 
 
 def _angle_deg(r: np.ndarray) -> float:

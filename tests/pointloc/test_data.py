@@ -9,7 +9,7 @@ from locbench.types import quaternion_log, rotation_to_quaternion
 from pointloc.data import (PoseNormalizer, inference_sample, log_quaternions_to_quaternions,
                            pose_errors, rotations_to_log_quaternions, sample_points)
 from pointloc.losses import PoseLoss
-from synthetic import random_poses
+from .synthetic import random_poses
 
 
 def test_log_quaternion_targets_match_locbench_and_invert():

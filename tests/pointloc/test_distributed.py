@@ -12,7 +12,7 @@ import yaml
 
 from pointloc.config import tiny_config
 from pointloc.data import ScanSet
-from synthetic import random_poses, scans_from_poses
+from .synthetic import random_poses, scans_from_poses
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ from locbench.protocols import FitContext
 from locbench.types import PointCloud, Pose, Sequence
 from locbench_pointloc.configs import METHODS
 from pointloc.config import paper_config, tiny_config
-from synthetic import random_poses, scans_from_poses
+from .synthetic import random_poses, scans_from_poses
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = {k: v for k, v in tiny_config().model_dump(mode="json").items()}

@@ -14,7 +14,7 @@ from pointloc.data import ScanSet, pose_errors
 from pointloc.errors import CheckpointError
 from pointloc.inference import PointLocPredictor
 from pointloc.train import _epoch_batch, _pools, mean_pose_errors, train
-from synthetic import random_poses, scans_from_poses
+from .synthetic import random_poses, scans_from_poses
 
 
 @pytest.mark.slow

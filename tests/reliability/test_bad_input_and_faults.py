@@ -3,8 +3,6 @@ with a reason that names the file, the frame and what is wrong; the run goes on;
 count against recall. Plus the CLI's messages for bad pose files, names and options, and the
 run folder's hygiene on resume."""
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,8 +17,7 @@ from locbench.runner import RunConfig, run_benchmark
 from locbench.testing import tiny_dataset
 from locbench.types import Pose
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import kitti_lines, pose
+from tests.datasets.dataset_writers import kitti_lines, pose
 
 
 class NoConfig(StrictModel):

@@ -4,7 +4,6 @@ loader; symlinks that stay inside the root are still accepted."""
 
 import json
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +17,7 @@ from locbench.datasets.splits import apply_split_overrides
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
-from dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence
+from tests.datasets.dataset_writers import kitti_lines, pose, random_scan, write_folder_sequence
 
 OUTSIDE = "outside the dataset root"
 

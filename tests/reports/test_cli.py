@@ -9,7 +9,7 @@ import pytest
 
 from locbench.cli import main
 
-from conftest import write_run
+from .conftest import write_run
 
 
 @pytest.fixture

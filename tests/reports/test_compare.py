@@ -12,7 +12,7 @@ from locbench.errors import ResultsError
 from locbench.reports import load_run
 from locbench.reports.compare import GateRules, compare_runs, parse_percent
 
-from conftest import write_run
+from .conftest import write_run
 
 
 def edit_results(run_dir: Path, edit) -> Path:

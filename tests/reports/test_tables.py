@@ -11,7 +11,7 @@ from locbench.reports import load_run, write_reports
 from locbench.reports.tables import (accuracy_data, accuracy_tables, method_table, recall_table,
                                      table_to_markdown, table_to_rich)
 
-from conftest import write_run
+from .conftest import write_run
 
 
 def test_accuracy_table_rows_are_sequences_plus_average_and_groups_split(run_dir):

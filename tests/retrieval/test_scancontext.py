@@ -12,7 +12,7 @@ from locbench_retrieval.config import ScanContextConfig
 from locbench_retrieval.scancontext import (ScanContextLocalizer, best_shift, scan_context,
                                             shift_distances)
 
-from world import loop_poses, make_sequence, make_world, scan
+from .world import loop_poses, make_sequence, make_world, scan
 
 MAP_FRAMES = 120  # 2 pi 60 m / 120 = 3.1 m spacing
 SPACING_M = 2 * math.pi * 60.0 / MAP_FRAMES

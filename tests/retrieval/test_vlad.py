@@ -14,7 +14,7 @@ from locbench_retrieval.config import VladConfig  # noqa: E402
 from locbench_retrieval.pointnetvlad import PointNetVLAD, lazy_quadruplet_loss  # noqa: E402
 from locbench_retrieval.vlad import VladLocalizer, sample_points  # noqa: E402
 
-from world import loop_poses, make_sequence, make_world, scan  # noqa: E402
+from .world import loop_poses, make_sequence, make_world, scan  # noqa: E402
 
 TINY = dict(num_points=256, train_points=128, feature_dim=32, num_clusters=8, output_dim=16,
             places_per_batch=4, views_per_place=2, max_steps=6, embed_batch_size=8, seed=3)
