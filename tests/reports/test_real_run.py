@@ -12,7 +12,7 @@ from locbench.reports import load_run, write_reports
 from locbench.reports.compare import compare_runs
 from locbench.runner import load_run_config, run_benchmark
 
-from test_scale import FakeConfig, Regressor, make_dataset
+from .test_scale import FakeConfig, Regressor, make_dataset
 
 
 class Tracker(Regressor):
