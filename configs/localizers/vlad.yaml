@@ -3,9 +3,10 @@
 # Architecture as published: PointNet (3x3 input T-Net) -> 1024-d point features -> NetVLAD with
 # 64 clusters -> FC 256 -> context gating -> L2 norm (17.9 M parameters, 72 MB float32).
 # Training budget (2 shared CPU cores): at most 300 s or 2000 Adam steps, whichever comes first;
-# each step is 6 places x 2 scans (in-batch lazy quadruplets) with 1024 of each scan's 4096 points,
-# about 3-6 s per step on the project machine, so the default fit trains on a few hundred batches;
-# on a GPU raise max_train_seconds / max_steps. Embedding the map then costs ~0.15 s per frame.
+# each step is 6 places x 2 scans (in-batch lazy quadruplets) with 1024 of each scan's 4096 points.
+# Measured on synthetic-town default (1172 map frames, 1 torch thread, machine shared): 88 steps in
+# 300 s, then embedding the map at ~0.2-0.3 s per scan (~6 min); fit 11.5 min in all; validation
+# recall@1 (25 m) 99 %, query recall@1 99.8 %. On a GPU raise max_train_seconds / max_steps.
 num_points: 4096             # points per scan at query and map time (the paper's baseline: 8192)
 max_range_m: null            # m; null: 80 m outdoors, indoors the 99th percentile of map ranges
 feature_dim: 1024

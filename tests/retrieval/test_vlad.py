@@ -160,3 +160,15 @@ def test_radii_and_range_follow_the_dataset():
     with pytest.raises(LocalizerError, match="unknown device"):
         from locbench_retrieval.vlad import resolve_device
         resolve_device("tpu")
+
+
+def test_feature_transform_path_and_its_penalty():
+    from locbench_retrieval.pointnetvlad import feature_transform_penalty
+
+    torch.manual_seed(0)
+    model = PointNetVLAD(feature_dim=32, num_clusters=4, output_dim=8, feature_transform=True)
+    descriptor, transform = model(torch.rand(2, 64, 3))
+    assert descriptor.shape == (2, 8) and transform.shape == (2, 64, 64)
+    # the T-Net starts at the identity, so the orthogonality penalty starts at 0
+    assert feature_transform_penalty(transform).item() == pytest.approx(0.0, abs=1e-6)
+    assert feature_transform_penalty(2 * torch.eye(64)[None]).item() == pytest.approx(64 * 9.0)
