@@ -28,7 +28,7 @@ from locbench.errors import LocalizerError
 from locbench.protocols import Candidate, FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence, validate_points
 from locbench_retrieval.common import (combine_candidate_poses, estimate_max_range,
-                                       required_candidate_count, yaw_rotation)
+                                       required_candidate_count)
 from locbench_retrieval.config import ScanContextConfig
 from locbench_retrieval.database import DescriptorDatabase
 
@@ -60,26 +60,28 @@ def ring_key(descriptor: np.ndarray) -> np.ndarray:
 
 def _unit_columns(descriptors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Columns scaled to unit norm (empty columns stay 0) and the non-empty mask (..., S)."""
-    norms = np.linalg.norm(descriptors, axis=-2, keepdims=True)
+    norms = np.sqrt(np.einsum("...rs,...rs->...s", descriptors, descriptors))[..., None, :]
     nonempty = norms > 0
-    return np.where(nonempty, descriptors / np.where(nonempty, norms, 1.0), 0.0), nonempty[..., 0, :]
+    unit = np.divide(descriptors, norms, out=np.zeros_like(descriptors), where=nonempty)
+    return unit, nonempty[..., 0, :]
 
 
 def shift_distances(query: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Scan Context distance of query (R, S) to candidates (K, R, S) at every column shift.
 
-    Returns (K, S) float64: entry [k, n] = 1 - mean over columns j non-empty in both of
+    Returns (K, S) float: entry [k, n] = 1 - mean over columns j non-empty in both of
     cos(query[:, j], candidates[k][:, (j + n) mod S]); 1.0 when no column pair is non-empty."""
     num_sectors = query.shape[-1]
-    q_unit, q_nonempty = _unit_columns(query.astype(np.float64))
-    c_unit, c_nonempty = _unit_columns(candidates.astype(np.float64))
-    # Circular cross-correlation along the sectors by FFT (exact to ~1e-15; O(K R S log S)):
+    q_unit, q_nonempty = _unit_columns(np.asarray(query, dtype=np.float32))
+    c_unit, c_nonempty = _unit_columns(np.asarray(candidates, dtype=np.float32))
+    # Circular cross-correlation along the sectors by FFT in float32 (agrees with a direct sum
+    # to ~1e-6; O(K R S log S)):
     # summed[k, n] = sum_j q_unit[:, j] . c_unit[k][:, (j + n) mod S]
     spectrum = np.einsum("rf,krf->kf", np.conj(np.fft.rfft(q_unit, axis=-1)), np.fft.rfft(c_unit, axis=-1))
     summed = np.fft.irfft(spectrum, n=num_sectors, axis=-1)
     # counts[k, n] = number of columns j non-empty in the query and in candidate column j + n
-    counts = np.rint(np.fft.irfft(np.conj(np.fft.rfft(q_nonempty.astype(np.float64)))[None]
-                                  * np.fft.rfft(c_nonempty.astype(np.float64), axis=-1),
+    counts = np.rint(np.fft.irfft(np.conj(np.fft.rfft(q_nonempty.astype(np.float32)))[None]
+                                  * np.fft.rfft(c_nonempty.astype(np.float32), axis=-1),
                                   n=num_sectors, axis=-1))
     return np.where(counts > 0, 1.0 - summed / np.maximum(counts, 1.0), 1.0)
 
@@ -176,12 +178,15 @@ class ScanContextLocalizer(Localizer):
         distances = shift_distances(descriptor, database.extras["scan_context"][indices])
         minimum, shift = best_shift(distances, cfg.yaw_refinement)
         order = np.argsort(minimum, kind="stable")[:want]
-        sector_rad = 2 * math.pi / cfg.num_sectors
-        result = []
-        for i in order:
-            map_index = int(indices[i])
-            pose = Pose(database.poses[map_index] @ yaw_rotation(float(shift[i]) * sector_rad))
-            result.append(Candidate(pose, float(minimum[i]), map_index))
+        yaw = shift[order] * (2 * math.pi / cfg.num_sectors)
+        turn = np.zeros((len(order), 4, 4))
+        turn[:, 0, 0], turn[:, 0, 1] = np.cos(yaw), -np.sin(yaw)
+        turn[:, 1, 0], turn[:, 1, 1] = np.sin(yaw), np.cos(yaw)
+        turn[:, 2, 2] = turn[:, 3, 3] = 1.0
+        map_indices = indices[order]
+        poses = database.poses[map_indices] @ turn  # T_world_map @ Rz(yaw)
+        result = [Candidate(Pose(pose), float(score), int(map_index))
+                  for pose, score, map_index in zip(poses, minimum[order], map_indices)]
         t2 = time.perf_counter()
         self._last_diagnostics = {"descriptor_ms": 1e3 * (t1 - t0), "search_ms": 1e3 * (t2 - t1),
                                   "index_search_ms": 1e3 * (t_key - t1), "candidates": len(result),

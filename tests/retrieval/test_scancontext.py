@@ -158,4 +158,4 @@ def test_shift_distances_match_a_direct_loop():
                 if np.linalg.norm(a) > 0 and np.linalg.norm(b) > 0:
                     cosines.append(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
             expected = 1.0 - np.mean(cosines) if cosines else 1.0
-            assert got[k, n] == pytest.approx(expected, abs=1e-9)
+            assert got[k, n] == pytest.approx(expected, abs=1e-5)
