@@ -59,7 +59,7 @@ def test_report_rerenders_a_run(runs, capsys):
 def test_scale_command_with_fake_localizers(tmp_path, monkeypatch):
     import locbench.plugins
 
-    from test_scale import FakeConfig, Regressor, Retrieval, make_dataset
+    from .test_scale import FakeConfig, Regressor, Retrieval, make_dataset
     from locbench.registry import Registry
 
     registry = Registry()
