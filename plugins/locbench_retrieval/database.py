@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Literal
 
@@ -231,7 +232,7 @@ class DescriptorDatabase:
                 descriptors = data["descriptors"]
                 poses = data["poses_3x4"]
                 extras = {n[len("extra__"):]: data[n] for n in names if n.startswith("extra__")}
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise DescriptorDatabaseError(f"{path}: cannot read descriptor database ({exc})") from exc
         return cls(descriptors, poses, extras, backend)
 

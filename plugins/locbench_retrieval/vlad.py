@@ -13,8 +13,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -367,8 +369,11 @@ class VladLocalizer(Localizer):
         try:
             weights = torch.load(directory / "weights.pt", map_location=self.device, weights_only=True)
             model.load_state_dict(weights)
-        except (OSError, RuntimeError, KeyError) as exc:
-            raise LocalizerError(f"{directory / 'weights.pt'}: cannot load vlad weights ({exc})") from exc
+        except (OSError, RuntimeError, KeyError, ValueError, EOFError, pickle.UnpicklingError,
+                zipfile.BadZipFile) as exc:
+            # weights_only=True refuses pickled code with UnpicklingError: it never runs.
+            raise LocalizerError(f"{directory / 'weights.pt'}: cannot load vlad weights "
+                                 f"({type(exc).__name__}: {exc})") from exc
         self.model = model
         self._checkpoint_bytes = None
         self.max_range_m = float(state["max_range_m"])

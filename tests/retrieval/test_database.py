@@ -87,4 +87,7 @@ def test_malformed_inputs_raise_typed_errors(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a zip file")
     with pytest.raises(DescriptorDatabaseError, match="bad.npz"):
         DescriptorDatabase.load(tmp_path / "bad.npz")
+    (tmp_path / "cut.npz").write_bytes(b"PK\x03\x04 truncated zip")
+    with pytest.raises(DescriptorDatabaseError, match="cut.npz"):
+        DescriptorDatabase.load(tmp_path / "cut.npz")
     assert issubclass(DescriptorDatabaseError, LocalizerError)

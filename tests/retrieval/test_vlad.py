@@ -172,3 +172,22 @@ def test_feature_transform_path_and_its_penalty():
     # the T-Net starts at the identity, so the orthogonality penalty starts at 0
     assert feature_transform_penalty(transform).item() == pytest.approx(0.0, abs=1e-6)
     assert feature_transform_penalty(2 * torch.eye(64)[None]).item() == pytest.approx(64 * 9.0)
+
+
+class _Payload:
+    """Pickles to a call of print: weights_only=True must refuse it."""
+
+    def __reduce__(self):
+        return (print, ("this must never run",))
+
+
+def test_corrupt_or_malicious_weights_raise_localizer_error(fitted, tmp_path, capsys):
+    loc, _ = fitted
+    loc.save(tmp_path)
+    torch.save({"weight": _Payload()}, tmp_path / "weights.pt")
+    with pytest.raises(LocalizerError, match=r"weights\.pt"):
+        VladLocalizer(VladConfig(**TINY)).load(tmp_path)
+    assert "must never run" not in capsys.readouterr().out
+    (tmp_path / "weights.pt").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(LocalizerError, match=r"weights\.pt"):
+        VladLocalizer(VladConfig(**TINY)).load(tmp_path)
