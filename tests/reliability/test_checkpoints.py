@@ -65,9 +65,6 @@ def test_vlad_weights_with_a_code_payload_never_run(tmp_path):
     assert not marker.exists()
 
 
-@pytest.mark.xfail(strict=True, reason="locbench_retrieval/vlad.py load() catches (OSError, RuntimeError, KeyError) "
-                   "but torch's weights_only refusal is pickle.UnpicklingError: it escapes raw, not as a "
-                   "LocalizerError naming weights.pt (retrieval owner to fix)")
 def test_vlad_weights_with_a_code_payload_give_a_localizer_error(tmp_path):
     from locbench.errors import LocalizerError
 
