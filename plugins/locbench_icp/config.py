@@ -25,15 +25,19 @@ class StageConfig(StrictModel):
 # Outdoor: 32-beam city scans, metres of structure; indoor: a few-metre room, centimetres.
 ENVIRONMENT_DEFAULTS: dict[str, dict[str, float]] = {
     "outdoor": {"map_voxel_m": 0.25, "scan_voxel_m": 0.5, "max_range_m": 80.0},
-    "indoor": {"map_voxel_m": 0.03, "scan_voxel_m": 0.06, "max_range_m": 15.0},
+    # Indoors 0.06 m scan voxels left ICP's basin of convergence too small for Scan Context's
+    # candidates (70 % of synthetic-room quick frames within 0.5 m / 2 deg vs 89 % at 0.1 m).
+    "indoor": {"map_voxel_m": 0.05, "scan_voxel_m": 0.1, "max_range_m": 15.0},
 }
 
 
 def default_stages() -> list[StageConfig]:
+    # Coarse (2 m voxels, 4 m pairing at the outdoor 0.5 m scan voxel) to reach the basin from a
+    # retrieval candidate metres off, then 1 m voxels: on synthetic-town default scans a final
+    # 0.5 m-voxel pass cost 1.5x as much for 3.3 -> 1.4 mm median error (benchmarks/classical_speed.py).
     return [
         StageConfig(voxel_scale=4.0, max_correspondence_scale=8.0, max_iterations=15),
-        StageConfig(voxel_scale=2.0, max_correspondence_scale=3.0, max_iterations=20),
-        StageConfig(voxel_scale=1.0, max_correspondence_scale=1.5, max_iterations=20),
+        StageConfig(voxel_scale=2.0, max_correspondence_scale=2.0, max_iterations=20),
     ]
 
 
@@ -43,7 +47,7 @@ def default_tracking_stages() -> list[StageConfig]:
     # fitness that looked fine).
     return [
         StageConfig(voxel_scale=4.0, max_correspondence_scale=6.0, max_iterations=10),
-        StageConfig(voxel_scale=1.0, max_correspondence_scale=1.5, max_iterations=20),
+        StageConfig(voxel_scale=2.0, max_correspondence_scale=2.0, max_iterations=20),
     ]
 
 
@@ -57,7 +61,10 @@ class IcpConfig(StrictModel):
     max_range_m: float | None = Field(None, gt=0, description="scan points farther than this are dropped")
     map_frame_stride: int = Field(1, ge=1, description="use every k-th map frame for the map")
     stages: list[StageConfig] = Field(default_factory=default_stages)
-    covariance_neighbors: int = Field(20, ge=5)
+    covariance_neighbors: int = Field(10, ge=5, description="kNN of the point covariances (map and "
+                                      "scans); 10 cost 25 % less scan preparation than 20 at equal error")
+    score_points: int = Field(2000, ge=100, description="fitness is measured on at most this many "
+                              "evenly strided scan points")
     inlier_scale: float = Field(1.0, gt=0, description="inlier distance / scan_voxel_m for the fitness")
     min_fitness: float = Field(0.5, ge=0, le=1, description="below this inlier ratio a frame is "
                                "marked not converged")
@@ -85,3 +92,6 @@ class IcpTrackingConfig(IcpConfig):
     reinit_fitness: float = Field(0.8, ge=0, le=1, description="tracking result below this inlier "
                                   "ratio (or not converged) triggers a global re-initialisation")
     constant_velocity: bool = Field(True, description="predict with the last inter-frame motion")
+    max_frame_motion_scale: float = Field(20.0, gt=0, description="an inter-frame motion longer "
+                                          "than this x scan_voxel_m (a jump, a kidnapping) is not "
+                                          "used as the velocity")

@@ -103,7 +103,8 @@ class IcpLocalizer(Localizer):
         self._registrar = MapRegistrar(
             self._map_points, registration_type=self.config.registration,
             stages=self._stages(self._all_stage_configs()),
-            covariance_neighbors=self.config.covariance_neighbors, num_threads=self.config.num_threads)
+            covariance_neighbors=self.config.covariance_neighbors, num_threads=self.config.num_threads,
+            score_points=self.config.score_points)
 
     # -- state --------------------------------------------------------------------------------
     def storage_bytes(self) -> int:
@@ -237,21 +238,28 @@ class IcpTrackingLocalizer(IcpLocalizer):
         mode = "global"
         result: Alignment | None = None
         if self._previous is not None:
-            predicted = self._previous @ self._velocity if cfg.constant_velocity else self._previous
-            tracked = self._registrar.align(source, predicted, stages=self._stages(cfg.tracking_stages),
-                                            inlier_distance_m=self._inlier_distance())
-            if (tracked.converged and tracked.inlier_ratio >= cfg.reinit_fitness
-                    and np.all(np.isfinite(tracked.T_world_sensor))):
-                result, mode = tracked, "tracking"
+            # Constant velocity first; then standing still (a stop or a reversal breaks the former).
+            predictions = [self._previous @ self._velocity] if cfg.constant_velocity else []
+            if not predictions or not np.array_equal(self._velocity, np.eye(4)):
+                predictions.append(self._previous)
+            for attempt, predicted in enumerate(predictions):
+                tracked = self._registrar.align(source, predicted, stages=self._stages(cfg.tracking_stages),
+                                                inlier_distance_m=self._inlier_distance())
+                if (tracked.converged and tracked.inlier_ratio >= cfg.reinit_fitness
+                        and np.all(np.isfinite(tracked.T_world_sensor))):
+                    result, mode = tracked, "tracking"
+                    self._diagnostics["tracking_attempts"] = attempt + 1
+                    break
         if result is None:
             result = self._global(cloud, source)
             mode = "global" if self._previous is None else "reinitialised"
         pose = self._finish(result, mode)
-        # After a (re)initialisation the motion since the previous frame is unknown (it may be a
-        # jump): restart the constant-velocity model from rest.
-        if mode == "tracking":
-            self._velocity = np.linalg.inv(self._previous) @ pose.matrix
-        else:
-            self._velocity = np.eye(4)
+        # The last inter-frame motion predicts the next one, unless it is a jump (a kidnapping, or
+        # a re-initialisation far from the previous estimate): then predict from rest.
+        self._velocity = np.eye(4)
+        if self._previous is not None:
+            motion = np.linalg.inv(self._previous) @ pose.matrix
+            if np.linalg.norm(motion[:3, 3]) <= cfg.max_frame_motion_scale * self._params["scan_voxel_m"]:
+                self._velocity = motion
         self._previous = pose.matrix.copy()
         return pose

@@ -43,7 +43,8 @@ class Alignment:
 
     T_world_sensor: the estimate (4x4). converged: small_gicp's convergence flag of the last stage.
     iterations: total iterations of all stages. inlier_ratio: share of the (downsampled) scan points
-    whose nearest map point lies within `inlier_distance_m` after alignment (open3d's "fitness").
+    whose nearest map point lies within `inlier_distance_m` after alignment (open3d's "fitness"),
+    measured on a strided subset (MapRegistrar.score_points).
     inlier_rmse_m: RMS distance of those inliers. num_source_points: downsampled scan size.
     """
 
@@ -73,7 +74,7 @@ class MapRegistrar:
     """
 
     def __init__(self, map_points_world: np.ndarray, *, registration_type: str, stages: list[Stage],
-                 covariance_neighbors: int = 20, num_threads: int = 1):
+                 covariance_neighbors: int = 10, num_threads: int = 1, score_points: int = 2000):
         if registration_type not in REGISTRATION_TYPES:
             raise ValueError(f"registration_type must be one of {REGISTRATION_TYPES}, got {registration_type!r}")
         xyz = np.ascontiguousarray(map_points_world[:, :3], dtype=np.float64)
@@ -81,6 +82,7 @@ class MapRegistrar:
         self.stages = list(stages)
         self.covariance_neighbors = int(covariance_neighbors)
         self.num_threads = int(num_threads)
+        self.score_points = int(score_points)
         self._target = small_gicp.PointCloud(xyz)
         self._tree = small_gicp.KdTree(self._target, self.num_threads)
         self._voxel_maps: dict[float, small_gicp.GaussianVoxelMap] = {}
@@ -131,8 +133,11 @@ class MapRegistrar:
 
     def score(self, source: small_gicp.PointCloud, T_world_sensor: np.ndarray,
               inlier_distance_m: float) -> tuple[float, float]:
-        """(inlier ratio, inlier RMSE in m) of the source under T_world_sensor, by nearest map point."""
+        """(inlier ratio, inlier RMSE in m) of the source under T_world_sensor, by nearest map point,
+        on at most `score_points` evenly strided source points (the search costs ~1 us a point)."""
         src = source.points()[:, :3]
+        if len(src) > self.score_points:
+            src = src[:: int(np.ceil(len(src) / self.score_points))]
         world = src @ T_world_sensor[:3, :3].T + T_world_sensor[:3, 3]
         _, sq_dists = self._tree.batch_nearest_neighbor_search(np.ascontiguousarray(world), self.num_threads)
         sq = np.asarray(sq_dists, dtype=np.float64).reshape(-1)
