@@ -60,11 +60,12 @@ class PointLocConfig(BaseModel):
     resample_each_epoch: bool = Field(
         True, description="draw a fresh random subset of num_points per scan every epoch")
     jitter_m: float = Field(0.0, ge=0.0, description="std of Gaussian point jitter in training, m")
-    yaw_augmentation_deg: float = Field(
-        0.0, ge=0.0, le=180.0,
+    yaw_augmentation_deg: float | Literal["auto"] = Field(
+        "auto",
         description="training augmentation: turn each scan by a random yaw in +-this about the "
                     "sensor z axis and its label pose by the inverse (what a 360-degree sensor at "
-                    "the same place would see when turned); 0 = off")
+                    "the same place would see when turned); 0 = off; 'auto': 180 indoors (robots "
+                    "turn in place), 0 otherwise (vehicles keep to the road's heading)")
     max_train_scans: int | None = Field(None, ge=1, description="cap (uniform stride) on scans")
     pool_factor: float = Field(2.0, ge=1.0, description="points kept per training scan, "
                                                         "as a multiple of num_points (resampling pool)")
@@ -111,6 +112,8 @@ class PointLocConfig(BaseModel):
                 if centres > previous:
                     raise ValueError(f"SA{i + 1} samples {centres} centres from {previous} points")
                 previous = centres
+        if self.yaw_augmentation_deg != "auto" and not 0.0 <= self.yaw_augmentation_deg <= 180.0:
+            raise ValueError("yaw_augmentation_deg must be 'auto' or within [0, 180]")
         if any(not widths for widths in self.sa_mlps):
             raise ValueError("every SA layer needs at least one MLP width")
         return self
@@ -134,7 +137,7 @@ def paper_config(**overrides: Any) -> PointLocConfig:
         num_points=20480, sa_centres=[2048, 1024, 512, 256], sa_radii=[0.2, 0.4, 0.8, 1.2],
         sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True,
         epochs=100, batch_size=32, lr_schedule="constant", precision="fp32",
-        max_train_seconds=None)
+        max_train_seconds=None, yaw_augmentation_deg=0.0)
     values.update(overrides)
     return PointLocConfig(**values)
 
@@ -147,7 +150,7 @@ def tiny_config(**overrides: Any) -> PointLocConfig:
         sa_mlps=[[16, 16, 32], [32, 32], [32, 32]], ga_mlp=[32, 64], feature_dim=64,
         regressor_hidden=[64, 32, 16], dcp_embedding_dim=32, dgcnn_k=8, epochs=2, batch_size=4,
         precision="fp32", progress=False, lr_schedule="constant", geometry_backend="torch",
-        max_train_seconds=None)
+        max_train_seconds=None, yaw_augmentation_deg=0.0)
     values.update(overrides)
     return PointLocConfig(**values)
 

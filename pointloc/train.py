@@ -218,6 +218,9 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
         train_set = ScanSet([train_set.points[i] for i in keep], train_set.poses[keep])
 
     config = resolve_radius_scale(config, train_set)
+    if config.yaw_augmentation_deg == "auto":
+        config = config.model_copy(update={
+            "yaw_augmentation_deg": 180.0 if config.environment == "indoor" else 0.0})
     torch.manual_seed(config.seed)
     np.random.seed(config.seed % (2 ** 32))
     normalizer = PoseNormalizer.fit(train_set.poses, config.standardize_translation)

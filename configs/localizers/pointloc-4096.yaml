@@ -23,7 +23,7 @@ dgcnn_k: 20
 standardize_translation: true
 resample_each_epoch: true
 jitter_m: 0.0
-yaw_augmentation_deg: 0.0
+yaw_augmentation_deg: auto
 max_train_scans: null
 pool_factor: 2.0
 geometry_backend: auto

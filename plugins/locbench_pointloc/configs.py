@@ -49,6 +49,7 @@ class PointLocPaperConfig(PointLocMethodConfig):
     precision: Literal["fp32", "bf16"] = "fp32"
     radius_scale: float | Literal["auto"] = 1.0
     max_train_seconds: float | None = None
+    yaw_augmentation_deg: float | Literal["auto"] = 0.0
 
 
 class DcpPointNetConfig(PointLocMethodConfig):
