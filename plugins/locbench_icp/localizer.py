@@ -18,7 +18,7 @@ import numpy as np
 
 from locbench.errors import LocalizerError
 from locbench.protocols import Candidate, FitContext, Localizer
-from locbench.types import PointCloud, Pose, Sequence
+from locbench.types import PointCloud, Pose, Sequence, validate_points
 from locbench_icp.config import IcpConfig, IcpTrackingConfig, StageConfig
 from locbench_icp.map import build_point_map, crop_range
 from locbench_icp.registration import Alignment, MapRegistrar, Stage, voxel_downsample
@@ -153,7 +153,7 @@ class IcpLocalizer(Localizer):
 
     def _prepare(self, cloud: PointCloud):
         self._require_fitted()
-        points = crop_range(cloud.points, self._params["max_range_m"])
+        points = crop_range(validate_points(cloud.points, source="icp input scan"), self._params["max_range_m"])
         source = self._registrar.prepare_scan(points, self._params["scan_voxel_m"])
         if source.size() < self.config.min_scan_points:
             raise LocalizerError(f"icp: only {source.size()} points left after cropping to "

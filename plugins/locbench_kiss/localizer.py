@@ -35,7 +35,7 @@ import numpy as np
 
 from locbench.errors import LocalizerError
 from locbench.protocols import FitContext, Localizer
-from locbench.types import PointCloud, Pose, Sequence
+from locbench.types import PointCloud, Pose, Sequence, validate_points
 from locbench_kiss.config import KissConfig
 
 STATE_VERSION = 1
@@ -243,8 +243,9 @@ class KissLocalizer(Localizer):
     def localize(self, cloud: PointCloud) -> Pose:
         self._require_fitted()
         cfg = self.config
+        points = validate_points(cloud.points, source="kiss input scan")  # before any state changes
         k = len(self._odom_poses)
-        T_odom = self._ensure_odometry().register(cloud.points)
+        T_odom = self._ensure_odometry().register(points)
         self._odom_poses.append(T_odom)
         self._online.append(None)
         diag: dict[str, float | int | str | bool] = {"fix": False}

@@ -322,3 +322,21 @@ def test_kiss_odometry_restart_keeps_its_frame_and_uses_the_velocity(street):
     from_rest = _restart_errors(street, False)
     assert max(with_velocity) < 0.5 and with_velocity[-1] < 0.05 * 12, with_velocity
     assert with_velocity[-1] < 0.7 * from_rest[-1], (with_velocity, from_rest)
+
+
+def test_bad_scans_raise_invalid_input_and_leave_the_sequence_untouched(street, tmp_path):
+    from locbench.errors import InvalidInputError
+    from locbench.types import PointCloud
+    from locbench_kiss.config import KissConfig
+    from locbench_kiss.localizer import KissLocalizer
+
+    query = street.query_sequence
+    loc = KissLocalizer(KissConfig(), global_localizer=OracleFixes([query], noise_m=0.0, noise_deg=0.0))
+    loc.fit([street.map_sequence], FitContext(tmp_path))
+    loc.reset(query)
+    loc.localize(query[0].cloud)
+    for bad in (np.zeros((5, 2), np.float32), np.full((5, 3), np.nan, np.float32)):
+        with pytest.raises(InvalidInputError):
+            loc.localize(PointCloud(bad, 0.1))
+    loc.localize(query[1].cloud)
+    assert len(loc.sequence_outputs()["odometry_poses"]) == 2
