@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from locbench.protocols import Candidate
-from locbench.types import Pose, quaternion_to_rotation
+from locbench.protocols import Candidate, Localizer
+from locbench.types import PointCloud, Pose, quaternion_to_rotation
 
 # The runner's place-recognition recall needs recall@1% and recall@N (N up to 25) candidates.
 MIN_RECALL_CANDIDATES = 25
@@ -81,3 +81,31 @@ def dataset_radii(context, environment: str) -> tuple[float, float, float]:
     positive = float(meta.get("positive_radius_m", recall * 10.0 / 25.0))
     negative = float(meta.get("negative_radius_m", recall))
     return positive, negative, recall
+
+
+class RetrievalLocalizer(Localizer):
+    """What both retrieval methods share: localize() answers from the ranked `candidates(cloud)`
+    (top-1 pose, or the distance-weighted top-k), keeps them for place-recognition recall, and
+    exposes the last call's timing split (descriptor vs search) as frame diagnostics."""
+
+    def __init__(self, config):
+        super().__init__(config)
+        self._last_candidates: list[Candidate] = []
+        self._last_diagnostics: dict[str, float | int | str | bool] = {}
+
+    def candidates(self, cloud: PointCloud, k: int | None = None) -> list[Candidate]:
+        raise NotImplementedError
+
+    def localize(self, cloud: PointCloud) -> Pose:
+        self._last_candidates = []
+        found = self.candidates(cloud)
+        self._last_candidates = found
+        if self.config.pose_from == "weighted_topk":
+            return combine_candidate_poses(found, self.config.combine_k)
+        return found[0].pose
+
+    def last_candidates(self) -> list[Candidate]:
+        return list(self._last_candidates)
+
+    def frame_diagnostics(self) -> dict[str, float | int | str | bool]:
+        return dict(self._last_diagnostics)

@@ -17,17 +17,16 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from locbench.errors import LocalizerError
-from locbench.protocols import Candidate, FitContext, Localizer
+from locbench.protocols import Candidate, FitContext
 from locbench.types import PointCloud, Pose, Sequence, validate_points
-from locbench_retrieval.common import (combine_candidate_poses, estimate_max_range,
+from locbench.results import write_json
+from locbench_retrieval.common import (RetrievalLocalizer, estimate_max_range,
                                        required_candidate_count)
 from locbench_retrieval.config import ScanContextConfig
 from locbench_retrieval.database import DescriptorDatabase
@@ -103,7 +102,7 @@ def best_shift(distances: np.ndarray, refine: bool) -> tuple[np.ndarray, np.ndar
     return minimum, shift
 
 
-class ScanContextLocalizer(Localizer):
+class ScanContextLocalizer(RetrievalLocalizer):
     """Single-shot Scan Context localizer: the answer is the best map frame's pose turned by the
     estimated yaw offset. `candidates(cloud, k)` gives ranked pose hypotheses (e.g. for ICP)."""
 
@@ -114,8 +113,6 @@ class ScanContextLocalizer(Localizer):
         super().__init__(config)
         self.database: DescriptorDatabase | None = None
         self.max_range_m: float | None = None
-        self._last_candidates: list[Candidate] = []
-        self._last_diagnostics: dict[str, float | int | str | bool] = {}
 
     # -- fitting -------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
@@ -194,20 +191,6 @@ class ScanContextLocalizer(Localizer):
                                   "points_in_range": inside}
         return result
 
-    def localize(self, cloud: PointCloud) -> Pose:
-        self._last_candidates = []
-        found = self.candidates(cloud)
-        self._last_candidates = found
-        if self.config.pose_from == "weighted_topk":
-            return combine_candidate_poses(found, self.config.combine_k)
-        return found[0].pose
-
-    def last_candidates(self) -> list[Candidate]:
-        return list(self._last_candidates)
-
-    def frame_diagnostics(self) -> dict[str, float | int | str | bool]:
-        return dict(self._last_diagnostics)
-
     # -- state ---------------------------------------------------------------------------------
     def storage_bytes(self) -> int:
         """The database: ring keys (M, R) float32, Scan Contexts (M, R, S) float32, poses."""
@@ -219,7 +202,7 @@ class ScanContextLocalizer(Localizer):
         database.save(directory / "database.npz")
         state = {"version": STATE_VERSION, "max_range_m": self.max_range_m,
                  "config": self.config.model_dump()}
-        _write_json_atomic(directory / "state.json", state)
+        write_json(directory / "state.json", state)
 
     def load(self, directory: Path) -> None:
         directory = Path(directory)
@@ -235,13 +218,6 @@ class ScanContextLocalizer(Localizer):
         self.max_range_m = float(state["max_range_m"])
         self.database = DescriptorDatabase.load(directory / "database.npz",
                                                 backend=self.config.search_backend)
-
-
-def _write_json_atomic(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=1)
-    os.replace(tmp, path)
 
 
 def _read_json(path: Path) -> dict:

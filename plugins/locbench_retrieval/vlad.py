@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from locbench.errors import LocalizerError
-from locbench.protocols import Candidate, FitContext, Localizer
+from locbench.protocols import Candidate, FitContext
 from locbench.types import PointCloud, Pose, Sequence, validate_points
-from locbench_retrieval.common import (combine_candidate_poses, dataset_radii, estimate_max_range,
+from locbench.results import write_json
+from locbench_retrieval.common import (RetrievalLocalizer, dataset_radii, estimate_max_range,
                                        required_candidate_count)
 from locbench_retrieval.config import VladConfig
 from locbench_retrieval.database import DescriptorDatabase
@@ -60,7 +61,7 @@ def resolve_device(requested: str) -> str:
     return requested
 
 
-class VladLocalizer(Localizer):
+class VladLocalizer(RetrievalLocalizer):
     """PointNetVLAD retrieval; the pose answer is the best map frame's pose (top-1 by default)."""
 
     sequential = False
@@ -75,8 +76,6 @@ class VladLocalizer(Localizer):
         self.seed = 0 if config.seed is None else int(config.seed)
         self.training_summary: dict = {}
         self._checkpoint_bytes: int | None = None
-        self._last_candidates: list[Candidate] = []
-        self._last_diagnostics: dict[str, float | int | str | bool] = {}
 
     # -- model ---------------------------------------------------------------------------------
     def _build_model(self, context_device: str = "auto"):
@@ -282,20 +281,6 @@ class VladLocalizer(Localizer):
                                   "best_distance": float(distances[0, 0])}
         return result
 
-    def localize(self, cloud: PointCloud) -> Pose:
-        self._last_candidates = []
-        found = self.candidates(cloud)
-        self._last_candidates = found
-        if self.config.pose_from == "weighted_topk":
-            return combine_candidate_poses(found, self.config.combine_k)
-        return found[0].pose
-
-    def last_candidates(self) -> list[Candidate]:
-        return list(self._last_candidates)
-
-    def frame_diagnostics(self) -> dict[str, float | int | str | bool]:
-        return dict(self._last_diagnostics)
-
     # -- state ---------------------------------------------------------------------------------
     def weight_bytes(self) -> int:
         """Bytes of every tensor in the model's state_dict (parameters and batch-norm buffers)."""
@@ -344,10 +329,7 @@ class VladLocalizer(Localizer):
             raise
         state = {"version": STATE_VERSION, "max_range_m": self.max_range_m, "seed": self.seed,
                  "config": self.config.model_dump(), "training": self.training_summary}
-        fd, tmp = tempfile.mkstemp(prefix="state.json.", suffix=".tmp", dir=directory)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(state, fh, indent=1)
-        os.replace(tmp, directory / "state.json")
+        write_json(directory / "state.json", state)
 
     def load(self, directory: Path) -> None:
         import torch
