@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import small_gicp
+from scipy.spatial import cKDTree
 
 REGISTRATION_TYPES = ("GICP", "VGICP")
 
@@ -85,6 +86,9 @@ class MapRegistrar:
         self.score_points = int(score_points)
         self._target = small_gicp.PointCloud(xyz)
         self._tree = small_gicp.KdTree(self._target, self.num_threads)
+        # Fitness is scored with scipy's tree: its distance_upper_bound prunes the search, where an
+        # unbounded nearest-neighbour search from a guess far off the map took seconds per scan.
+        self._score_tree = cKDTree(xyz)
         self._voxel_maps: dict[float, small_gicp.GaussianVoxelMap] = {}
         # Both algorithms need per-point covariances of the target: a GaussianVoxelMap averages
         # the covariances of the points it is given, and a PointCloud built from an array leaves
@@ -139,10 +143,9 @@ class MapRegistrar:
         if len(src) > self.score_points:
             src = src[:: int(np.ceil(len(src) / self.score_points))]
         world = src @ T_world_sensor[:3, :3].T + T_world_sensor[:3, 3]
-        _, sq_dists = self._tree.batch_nearest_neighbor_search(np.ascontiguousarray(world), self.num_threads)
-        sq = np.asarray(sq_dists, dtype=np.float64).reshape(-1)
-        inliers = sq <= inlier_distance_m ** 2
+        dists, _ = self._score_tree.query(world, k=1, distance_upper_bound=inlier_distance_m)
+        inliers = np.isfinite(dists)
         count = int(inliers.sum())
-        if len(sq) == 0 or count == 0:
+        if len(dists) == 0 or count == 0:
             return 0.0, float("inf")
-        return count / len(sq), float(np.sqrt(sq[inliers].mean()))
+        return count / len(dists), float(np.sqrt(np.mean(dists[inliers] ** 2)))

@@ -101,10 +101,9 @@ def test_a_far_guess_is_marked_not_converged(street, tmp_path):
     loc.localize(street.query_sequence[5].cloud)
     diag = loc.frame_diagnostics()
     assert diag["converged"] is False and diag["fitness"] < 0.1
-    strict = IcpLocalizer(IcpConfig(reject_below_fitness=0.3), guess_provider=FarGuess())
-    strict.fit([street.map_sequence], FitContext(tmp_path / "strict"))
+    loc.config.reject_below_fitness = 0.3  # read at every localize()
     with pytest.raises(LocalizerError, match="fitness"):
-        strict.localize(street.query_sequence[5].cloud)
+        loc.localize(street.query_sequence[5].cloud)
 
 
 def test_errors_are_typed(street, tmp_path):
