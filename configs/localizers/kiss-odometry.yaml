@@ -13,7 +13,7 @@ odometry_sigma_translation_m: 0.05
 odometry_sigma_fraction: 0.05
 odometry_sigma_rotation_deg: 0.2
 fix_sigma_translation_m: 0.2
-fix_sigma_rotation_deg: 1.0
+fix_sigma_rotation_deg: 0.3
 fix_gate_m: 2.0
 fix_gate_deg: 5.0
 fix_consistency_m: 1.0

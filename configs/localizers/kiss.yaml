@@ -1,6 +1,6 @@
 # KISS-ICP odometry + GTSAM iSAM2 with robust absolute fixes (locbench_kiss). Mirrors KissConfig.
 # max_range_m / min_range_m / voxel_size_m: null = from the dataset environment at fit time
-# (outdoor 100 / 1.0 / 1.0 m, indoor 20 / 0.1 / 0.1 m).
+# (outdoor 100 / 1.0 / 1.5 m, indoor 20 / 0.1 / 0.1 m).
 max_range_m: null
 min_range_m: null
 voxel_size_m: null
@@ -15,7 +15,7 @@ odometry_sigma_translation_m: 0.05
 odometry_sigma_fraction: 0.05
 odometry_sigma_rotation_deg: 0.2
 fix_sigma_translation_m: 0.2
-fix_sigma_rotation_deg: 1.0
+fix_sigma_rotation_deg: 0.3
 fix_gate_m: 2.0
 fix_gate_deg: 5.0
 fix_consistency_m: 1.0

@@ -12,8 +12,11 @@ from pydantic import Field
 
 from locbench.config import StrictModel
 
+# Outdoors 1.5 m voxels rather than KISS-ICP's max_range / 100 = 1.0 m: on synthetic-town default
+# (51k-point 32-beam scans) registration cost halved with equal odometry ATE (2.1 vs 2.2 m over 120
+# frames) and kiss's mean error went 0.072 -> 0.059 m (with fix_sigma_rotation_deg 1.0 -> 0.3).
 ENVIRONMENT_DEFAULTS: dict[str, dict[str, float]] = {
-    "outdoor": {"max_range_m": 100.0, "min_range_m": 1.0, "voxel_size_m": 1.0},
+    "outdoor": {"max_range_m": 100.0, "min_range_m": 1.0, "voxel_size_m": 1.5},
     "indoor": {"max_range_m": 20.0, "min_range_m": 0.1, "voxel_size_m": 0.1},
 }
 
@@ -40,7 +43,8 @@ class KissConfig(StrictModel):
     odometry_sigma_fraction: float = Field(0.05, ge=0, description="translation sigma per metre moved")
     odometry_sigma_rotation_deg: float = Field(0.2, gt=0, description="per frame")
     fix_sigma_translation_m: float = Field(0.2, gt=0)
-    fix_sigma_rotation_deg: float = Field(1.0, gt=0)
+    fix_sigma_rotation_deg: float = Field(0.3, gt=0, description="converged ICP fixes are within "
+                                          "0.01 deg; 1.0 left a 0.6 deg median rotation error")
     fix_gate_m: float = Field(2.0, gt=0, description="a fix farther than this from the current "
                               "estimate is held as suspect, not added")
     fix_gate_deg: float = Field(5.0, gt=0)

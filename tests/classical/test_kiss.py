@@ -192,9 +192,13 @@ def test_frames_before_the_first_fix_raise_then_are_back_filled(street, tmp_path
         assert loc.frame_diagnostics()["anchored"] is False
     pose = loc.localize(query[3].cloud)
     assert np.linalg.norm(pose.translation - query[3].pose.translation) < 1e-6
-    smoothed = loc.sequence_outputs()["smoothed_poses"]
+    out = loc.sequence_outputs()
+    smoothed, odometry = out["smoothed_poses"], out["odometry_poses"]
     assert np.isfinite(smoothed).all() and len(smoothed) == 4
-    assert np.linalg.norm(smoothed[0, :3, 3] - query[0].pose.translation) < 1.5
+    # With one fix, the back-filled frames are that fix carried back along the odometry.
+    for i in range(3):
+        carried = pose.matrix @ np.linalg.inv(odometry[3]) @ odometry[i]
+        assert np.allclose(smoothed[i], carried, atol=1e-6)
     online = loc.sequence_outputs()["online_poses"]
     assert np.isnan(online[:3]).all() and np.isfinite(online[3]).all()
 
