@@ -26,7 +26,7 @@ class PointLocConfig(BaseModel):
     architecture: Architecture = Field(
         "pointloc", description="feature extractor: PointLoc's SA encoder, or DCP's PointNet/DGCNN")
     num_points: int = Field(8192, ge=16, description="points sampled from each scan (paper 20,480)")
-    sa_centres: list[int] = Field([256, 128, 64, 32], min_length=1,
+    sa_centres: list[int] = Field([128, 64, 32, 16], min_length=1,
                                   description="FPS centres per set-abstraction layer")
     sa_radii: list[float] = Field([0.4, 0.8, 1.6, 3.2], min_length=1,
                                   description="ball-query radius per SA layer, metres "
@@ -72,14 +72,14 @@ class PointLocConfig(BaseModel):
     geometry_backend: Literal["auto", "torch", "open3d"] = "auto"
 
     # -- optimisation -------------------------------------------------------------------------------
-    epochs: int = Field(12, ge=1)
+    epochs: int = Field(16, ge=1)
     batch_size: int = Field(16, ge=1)
     learning_rate: float = Field(1e-3, gt=0.0)
     adam_betas: tuple[float, float] = (0.9, 0.999)
     weight_decay: float = Field(0.0, ge=0.0)
     lr_schedule: Literal["constant", "cosine"] = "cosine"
     beta0: float = Field(0.0, description="initial translation loss weight (learnable)")
-    gamma0: float = Field(-3.0, description="initial rotation loss weight (learnable)")
+    gamma0: float = Field(0.0, description="initial rotation loss weight (learnable; paper -3)")
     learn_loss_weights: bool = True
     grad_clip_norm: float | None = Field(None, gt=0.0)
     max_train_seconds: float | None = Field(
@@ -135,7 +135,7 @@ def paper_config(**overrides: Any) -> PointLocConfig:
     64/32/16/16 samples, batch 32, 100 epochs, constant lr 1e-3, fp32."""
     values: dict[str, Any] = dict(
         num_points=20480, sa_centres=[2048, 1024, 512, 256], sa_radii=[0.2, 0.4, 0.8, 1.2],
-        sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True,
+        sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True, gamma0=-3.0,
         epochs=100, batch_size=32, lr_schedule="constant", precision="fp32",
         max_train_seconds=None, yaw_augmentation_deg=0.0)
     values.update(overrides)

@@ -1,7 +1,7 @@
 # PointLoc ablation: two FC layers (1024-512-6) regress the pose jointly (paper 'Pose Regressor').
 architecture: pointloc
 num_points: 8192
-sa_centres: [256, 128, 64, 32]
+sa_centres: [128, 64, 32, 16]
 sa_radii: [0.4, 0.8, 1.6, 3.2]
 radius_scale: auto
 radius_reference_range_m: 2.0
@@ -27,14 +27,14 @@ yaw_augmentation_deg: auto
 max_train_scans: null
 pool_factor: 2.0
 geometry_backend: auto
-epochs: 12
+epochs: 16
 batch_size: 16
 learning_rate: 0.001
 adam_betas: [0.9, 0.999]
 weight_decay: 0.0
 lr_schedule: cosine
 beta0: 0.0
-gamma0: -3.0
+gamma0: 0.0
 learn_loss_weights: true
 grad_clip_norm: null
 max_train_seconds: 840.0

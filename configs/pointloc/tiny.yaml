@@ -33,7 +33,7 @@ adam_betas: [0.9, 0.999]
 weight_decay: 0.0
 lr_schedule: constant
 beta0: 0.0
-gamma0: -3.0
+gamma0: 0.0
 learn_loss_weights: true
 grad_clip_norm: null
 max_train_seconds: null

@@ -50,6 +50,7 @@ class PointLocPaperConfig(PointLocMethodConfig):
     radius_scale: float | Literal["auto"] = 1.0
     max_train_seconds: float | None = None
     yaw_augmentation_deg: float | Literal["auto"] = 0.0
+    gamma0: float = -3.0
 
 
 class DcpPointNetConfig(PointLocMethodConfig):
