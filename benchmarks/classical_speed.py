@@ -76,6 +76,7 @@ def main() -> None:
     ap.add_argument("--neighbors", type=int, default=IcpConfig_default_neighbors(), help="covariance kNN")
     ap.add_argument("--skip-open3d", action="store_true", help="skip the (slow) open3d baseline")
     ap.add_argument("--skip-kiss", action="store_true")
+    ap.add_argument("--kiss-voxel", type=float, default=None, help="override KissConfig's voxel (m)")
     args = ap.parse_args()
 
     from locbench_icp.config import IcpConfig, IcpTrackingConfig
@@ -144,7 +145,10 @@ def main() -> None:
 
     from locbench_kiss.graph import PoseGraph
     from locbench_kiss.odometry import KissOdometry
-    odometry = KissOdometry(max_range_m=100.0, min_range_m=1.0, voxel_size_m=1.0)
+    from locbench_kiss.config import KissConfig
+    kiss_params = KissConfig().resolved("outdoor")
+    odometry = KissOdometry(max_range_m=kiss_params["max_range_m"], min_range_m=kiss_params["min_range_m"],
+                            voxel_size_m=args.kiss_voxel or kiss_params["voxel_size_m"])
     graph = PoseGraph()
     kiss_times, graph_times, previous = [], [], None
     for k in range(0 if args.skip_kiss else min(args.kiss_frames, len(query))):
@@ -185,6 +189,7 @@ def main() -> None:
                                     "ratio_to_cpu_workload": round(float(np.median([c.wall for c in v])) / cpu, 3),
                                     **({"t_err_median_m": round(float(np.median(errors[k])), 4)} if k in errors else {})}
                                 for k, v in timings.items()},
+        "kiss_voxel_m": args.kiss_voxel or kiss_params["voxel_size_m"],
         "kiss_icp_per_frame": ms(kiss_times[1:]),
         "gtsam_isam2_update_per_frame": ms(graph_times[1:]),
     }

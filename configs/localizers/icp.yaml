@@ -1,6 +1,6 @@
 # Single-shot scan-to-map ICP (locbench_icp). Mirrors locbench_icp.config.IcpConfig defaults.
 # map_voxel_m / scan_voxel_m / max_range_m: null = chosen from the dataset environment at fit time
-# (outdoor 0.25 / 0.5 / 80 m, indoor 0.05 / 0.1 / 15 m). Stage lengths are multiples of scan_voxel_m.
+# (outdoor 0.25 / 0.75 / 80 m, indoor 0.05 / 0.1 / 15 m). Stage lengths are multiples of scan_voxel_m.
 registration: VGICP
 map_voxel_m: null
 scan_voxel_m: null

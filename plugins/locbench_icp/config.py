@@ -24,7 +24,9 @@ class StageConfig(StrictModel):
 
 # Outdoor: 32-beam city scans, metres of structure; indoor: a few-metre room, centimetres.
 ENVIRONMENT_DEFAULTS: dict[str, dict[str, float]] = {
-    "outdoor": {"map_voxel_m": 0.25, "scan_voxel_m": 0.5, "max_range_m": 80.0},
+    # 0.75 m scan voxels: 25 ms instead of 33 ms CPU per tracked 51k-point scan, 3 mm instead of
+    # 1.5 mm median error (benchmarks/classical_speed.py --scan-voxel).
+    "outdoor": {"map_voxel_m": 0.25, "scan_voxel_m": 0.75, "max_range_m": 80.0},
     # Indoors 0.06 m scan voxels left ICP's basin of convergence too small for Scan Context's
     # candidates (70 % of synthetic-room quick frames within 0.5 m / 2 deg vs 89 % at 0.1 m).
     "indoor": {"map_voxel_m": 0.05, "scan_voxel_m": 0.1, "max_range_m": 15.0},
