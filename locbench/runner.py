@@ -299,6 +299,10 @@ def fit_or_load(spec: LocalizerSpec, config: StrictModel, dataset: Dataset, *, s
         shutil.rmtree(entry, ignore_errors=True)
         entry.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp, entry)
+        # Evaluate what the cache holds: a fresh instance loaded from the saved state, so a first
+        # run and a cached re-run measure the same thing, and nothing points into the temp folder.
+        localizer = spec.create(config)
+        localizer.load(entry / "state")
         return FitOutcome(localizer, fit_seconds, False, entry / "state", key)
     return FitOutcome(localizer, fit_seconds, False, tmp / "state", key)
 

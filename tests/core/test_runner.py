@@ -198,3 +198,26 @@ def test_method_config_typos_fail_before_running(tmp_path, registry):
     with pytest.raises(ConfigError, match="unknown key 'bogus'"):
         run_benchmark(cfg, registry=registry, out_dir=tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()
+
+
+class RemembersItsSavePath(OracleOffset):
+    """storage_bytes() stats the file save() wrote, as a weights-file localizer does."""
+
+    def save(self, directory):
+        super().save(directory)
+        self.saved = Path(directory) / "poses.npy"
+
+    def load(self, directory):
+        super().load(directory)
+        self.saved = Path(directory) / "poses.npy"
+
+    def storage_bytes(self):
+        return self.saved.stat().st_size
+
+
+def test_a_fresh_fit_is_evaluated_from_the_cache_entry_not_the_temp_folder(tmp_path, registry):
+    registry.add_localizer("remembers", RemembersItsSavePath, NoConfig)
+    outcome = run_benchmark(config(tmp_path, ["remembers"]), registry=registry, out_dir=tmp_path / "run",
+                            progress=False)
+    method = outcome.results["methods"]["remembers"]
+    assert method["status"] == "ok" and method["fit_cached"] is False and method["storage_bytes"] > 0
