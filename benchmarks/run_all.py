@@ -23,20 +23,34 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 NOT_BENCHMARKS = {"run_all"}
 
+# Arguments that keep the whole suite within about 15 minutes on 2 cores. Each script's own
+# defaults are the fuller measurement; run a script by hand for those.
+SUITE_ARGS: dict[str, list[str]] = {
+    "sim_generate": ["synthetic-town", "--size", "quick"],
+    "retrieval": ["--size", "quick", "--methods", "scancontext", "--scale", "100000"],
+    "retrieval_database": ["--queries", "20", "--budget-s", "2"],
+    "classical_speed": ["--size", "quick", "--frames", "20", "--kiss-frames", "40"],
+    "classical_accuracy": ["--size", "quick", "--methods", "icp,kiss", "--stride", "2"],
+    "scaling": ["--methods", "mean-pose,scancontext,pointloc", "--sizes", "250,500,1000", "--queries", "6"],
+    "pointloc_speed": ["--repeats", "3"],
+    "soak": ["--frames", "2000"],
+    "runner_overhead": ["--frames", "1000"],
+}
+
 
 def discover() -> list[Path]:
     return sorted(p for p in HERE.glob("*.py") if p.stem not in NOT_BENCHMARKS and not p.stem.startswith("_"))
 
 
-def run_script(path: Path, threads: int, timeout_s: float) -> dict:
+def run_script(path: Path, threads: int, timeout_s: float, args: list[str]) -> dict:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads),
            "LOCBENCH_BENCH_THREADS": str(threads), "PYTHONUNBUFFERED": "1"}
     start = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=timeout_s,
+        proc = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=timeout_s,
                               env=env, cwd=HERE.parent)
     except subprocess.TimeoutExpired:
-        return {"status": "timeout", "seconds": time.perf_counter() - start, "limit_s": timeout_s}
+        return {"status": "timeout", "seconds": time.perf_counter() - start, "limit_s": timeout_s, "args": args}
     seconds = time.perf_counter() - start
     if proc.returncode != 0:
         return {"status": "failed", "seconds": seconds, "returncode": proc.returncode,
@@ -53,7 +67,7 @@ def run_script(path: Path, threads: int, timeout_s: float) -> dict:
         if figures is None:
             return {"status": "failed", "seconds": seconds, "error": "stdout is not one JSON document",
                     "stdout_tail": proc.stdout[-2000:]}
-    return {"status": "ok", "seconds": seconds, "figures": figures}
+    return {"status": "ok", "seconds": seconds, "args": args, "figures": figures}
 
 
 def main() -> int:
@@ -71,7 +85,7 @@ def main() -> int:
     results = {}
     for path in scripts:
         print(f"[run_all] {path.name} ...", file=sys.stderr, flush=True)
-        results[path.stem] = run_script(path, args.threads, args.timeout)
+        results[path.stem] = run_script(path, args.threads, args.timeout, SUITE_ARGS.get(path.stem, []))
         print(f"[run_all] {path.name}: {results[path.stem]['status']} in {results[path.stem]['seconds']:.1f} s",
               file=sys.stderr, flush=True)
     report = {
