@@ -388,10 +388,11 @@ def localize_frame(localizer: Localizer, cloud: PointCloud,
 
 
 def _truncate(seq: Sequence, max_frames: int | None) -> Sequence:
+    """The first `max_frames` frames, consecutive, so sequential methods (odometry, tracking) see
+    the sensor rate they are built for; every method gets the same frames."""
     if max_frames is None or len(seq) <= max_frames:
         return seq
-    keep = np.linspace(0, len(seq) - 1, max_frames).round().astype(int)
-    return seq.subset(keep)
+    return seq.subset(np.arange(max_frames))
 
 
 def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float | None,
