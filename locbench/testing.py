@@ -34,6 +34,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from locbench.datasets.common import euler_to_rotation
 from locbench.errors import LocalizerError, LocbenchError
 from locbench.protocols import Candidate, FitContext, Localizer
 from locbench.types import Dataset, PointCloud, Pose, Sequence, Splits, pose_problem
@@ -90,14 +91,6 @@ def _world_points(seed: int, density: float) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def _yaw_pitch_roll(yaw: float, pitch: float, roll: float) -> np.ndarray:
-    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
-
-
 def _loop_poses(count: int, radius: float, phase: float, rng: np.random.Generator) -> np.ndarray:
     """Poses (count, 4, 4) on a loop around the origin, heading along it, slightly tilted."""
     poses = np.zeros((count, 4, 4))
@@ -105,7 +98,8 @@ def _loop_poses(count: int, radius: float, phase: float, rng: np.random.Generato
         angle = phase + 2 * np.pi * i / count
         yaw = angle + np.pi / 2 + rng.normal(0, 0.05)
         poses[i] = np.eye(4)
-        poses[i, :3, :3] = _yaw_pitch_roll(yaw, rng.normal(0, 0.01), rng.normal(0, 0.01))
+        pitch, roll = rng.normal(0, 0.01), rng.normal(0, 0.01)
+        poses[i, :3, :3] = euler_to_rotation(roll, pitch, yaw)
         poses[i, :3, 3] = [radius * np.cos(angle), radius * np.sin(angle), 1.8]
     return poses
 
