@@ -2,28 +2,8 @@
 
 import json
 
-import numpy as np
-import pytest
 
 from locbench.cli import main
-from locbench.testing import tiny_dataset
-
-
-@pytest.fixture
-def folder_dataset(tmp_path, monkeypatch):
-    """Write the tiny dataset in the plain-folder layout: map/, query/ with .bin scans and poses."""
-    monkeypatch.setenv("LOCBENCH_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", "1")
-    root = tmp_path / "data"
-    tiny = tiny_dataset(0)
-    for name, seq in (("map", tiny.split("map")[0]), ("query", tiny.split("query")[0])):
-        folder = root / name
-        folder.mkdir(parents=True)
-        for i in range(len(seq)):
-            seq[i].points.astype(np.float32).tofile(folder / f"{i:06d}.bin")
-        rows = [" ".join(f"{v:.9f}" for v in m[:3, :4].reshape(-1)) for m in seq.frame_poses]
-        (folder / "poses.txt").write_text("\n".join(rows) + "\n")
-    return root
 
 
 def test_run_show_and_exit_codes(folder_dataset, tmp_path, capsys):

@@ -24,21 +24,6 @@ class NoConfig(StrictModel):
     pass
 
 
-@pytest.fixture
-def folder_dataset(tmp_path, monkeypatch):
-    """The tiny dataset written as a plain folder (map/, query/ with .bin scans and poses.txt)."""
-    monkeypatch.setenv("LOCBENCH_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", "1")
-    root = tmp_path / "data"
-    tiny = tiny_dataset(0)
-    for name, seq in (("map", tiny.split("map")[0]), ("query", tiny.split("query")[0])):
-        (root / name).mkdir(parents=True)
-        for i in range(len(seq)):
-            seq[i].points.astype("<f4").tofile(root / name / f"{i:06d}.bin")
-        (root / name / "poses.txt").write_text(kitti_lines(seq.frame_poses))
-    return root
-
-
 def run_folder(tmp_path, root, methods, registry=None, **kw):
     config = RunConfig(dataset=f"folder:{root}", methods=methods, splits={"map": ["map"], "query": ["query"]},
                        cache_dir=str(tmp_path / "cache"), warmup_frames=0, reports=False, **kw)
