@@ -91,11 +91,7 @@ def plot_trajectories(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-        fig.tight_layout()
-        path = out / f"trajectory_{file_stem(sequence)}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        written[f"trajectory_{file_stem(sequence)}"] = path
+        written[f"trajectory_{file_stem(sequence)}"] = _save(fig, out / f"trajectory_{file_stem(sequence)}.png")
     return written
 
 
@@ -149,6 +145,12 @@ def plot_error_cdfs(run: RunResults, out_path: str | Path) -> Path | None:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle("Error CDF (failed frames never reach the curve)")
+    return _save(fig, out_path)
+
+
+def _save(fig, out_path: str | Path) -> Path:
+    """Lay out, write and close a figure; returns the PNG's path."""
+    plt = _pyplot()
     fig.tight_layout()
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -185,9 +187,4 @@ def plot_scaling(result: dict[str, Any], out_path: str | Path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"Scaling with map size ({result.get('dataset', '?')})")
-    fig.tight_layout()
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return _save(fig, out_path)
