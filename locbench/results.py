@@ -196,14 +196,14 @@ class RunFolder:
         gt = [r.gt for r in records]
         if all(g is not None for g in gt):
             self._write_poses("groundtruth", sequence, [r.timestamp for r in records], gt)
+        from locbench.metrics import rotation_errors_deg, translation_errors
+
         out = io.StringIO()
         writer = csv.writer(out)
         writer.writerow([*FRAME_COLUMNS, *diag_keys])
         for r in records:
             t_err = r_err = ""
             if r.ok and r.est is not None and r.gt is not None:
-                from locbench.metrics import rotation_errors_deg, translation_errors
-
                 t_err = repr(float(translation_errors(r.est, r.gt)[0]))
                 r_err = repr(float(rotation_errors_deg(r.est, r.gt)[0]))
             writer.writerow([r.frame, repr(float(r.timestamp)), r.status, r.reason,
