@@ -11,7 +11,7 @@ import torch
 from pointloc.checkpoint import load_checkpoint
 from pointloc.config import PointLocConfig
 from pointloc.data import PoseNormalizer, inference_sample
-from pointloc.model import build_model
+from pointloc.model import build_model, fold_batchnorm
 
 
 def resolve_device(requested: str = "auto") -> torch.device:
@@ -46,7 +46,8 @@ class PointLocPredictor:
     def __init__(self, model: torch.nn.Module, normalizer: PoseNormalizer, config: PointLocConfig,
                  device: str | torch.device = "auto"):
         self.device = resolve_device(device) if isinstance(device, str) else device
-        self.model = model.to(self.device).eval()
+        # BatchNorm folded into the Linear layers: same function, one pass less over the points.
+        self.model = fold_batchnorm(model).to(self.device)
         self.normalizer = normalizer
         self.config = config
 

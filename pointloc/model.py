@@ -18,6 +18,8 @@ regressor as PointLoc.
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import nn
 
@@ -41,12 +43,21 @@ class SharedMLP(nn.Module):
         self.layers = nn.ModuleList(layers)
         self.out_channels = in_channels
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, pool_dim: int | None = None) -> torch.Tensor:
+        """x [..., C_in] -> [..., C_out]; with `pool_dim`, the max over that axis of the output.
+
+        When pooling, the final ReLU runs after the max (ReLU is monotonic, so relu(max(h)) =
+        max(relu(h)), gradients included): it then touches 1/K of the values.
+        """
         shape = x.shape[:-1]
         h = x.reshape(-1, x.shape[-1])
-        for layer in self.layers:
+        layers = self.layers if pool_dim is None else self.layers[:-1]
+        for layer in layers:
             h = layer(h)
-        return h.reshape(*shape, h.shape[-1])
+        h = h.reshape(*shape, h.shape[-1])
+        if pool_dim is None:
+            return h
+        return torch.relu(h.max(dim=pool_dim).values)
 
 
 def set_abstraction(xyz: torch.Tensor, features: torch.Tensor | None, centre_index: torch.Tensor,
@@ -62,9 +73,11 @@ def set_abstraction(xyz: torch.Tensor, features: torch.Tensor | None, centre_ind
     offsets = gather_points(xyz, group_index) - centres.unsqueeze(2)  # [B, S, K, 3]
     if normalize_offsets:
         offsets = offsets / radius
-    grouped = offsets if features is None else torch.cat(
-        [offsets, gather_points(features, group_index)], dim=-1)
-    return centres, mlp(grouped).max(dim=2).values
+    grouped = offsets
+    if features is not None:
+        # In the features' dtype (bf16 under autocast): a float32 cat would be cast back anyway.
+        grouped = torch.cat([offsets.to(features.dtype), gather_points(features, group_index)], dim=-1)
+    return centres, mlp(grouped, pool_dim=2)
 
 
 def attention_mask(features: torch.Tensor, linear: nn.Linear) -> torch.Tensor:
@@ -107,6 +120,12 @@ class PoseRegressor(nn.Module):
             self.joint = _mlp_head(in_features, config.regressor_hidden[:1], 6, slope)
 
     def forward(self, feature: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        # float32 whatever the autocast: bf16's 8-bit mantissa would round t by ~0.4 % of its
+        # value (decimetres on a street), and these layers cost nothing next to the encoder.
+        with torch.autocast(feature.device.type, enabled=False):
+            return self._regress(feature.float())
+
+    def _regress(self, feature: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         if self.kind == "four-fc":
             return self.translation(feature), self.rotation(feature)
         out = self.joint(feature)
@@ -148,7 +167,7 @@ class PointLocNet(nn.Module):
                                                spec.radius, mlp, self.config.normalize_group_xyz)
         if self.attention is not None:
             features = features * attention_mask(features, self.attention)
-        pooled = self.group_all(torch.cat([points, features], dim=-1)).max(dim=1).values
+        pooled = self.group_all(torch.cat([points.to(features.dtype), features], dim=-1), pool_dim=1)
         return self.fc(pooled)
 
     def forward(self, xyz: torch.Tensor, geometry: Geometry | None = None):
@@ -191,14 +210,12 @@ class DcpNet(nn.Module):
 
     def encode(self, xyz: torch.Tensor, geometry: None = None) -> torch.Tensor:
         if self.config.architecture == "dcp-pointnet":
-            per_point = self.pointnet(xyz)
-        else:
-            h, outputs = xyz, []
-            for conv in self.edge_convs:
-                h = conv(edge_features(h, self.config.dgcnn_k)).max(dim=2).values
-                outputs.append(h)
-            per_point = self.fuse(torch.cat(outputs, dim=-1))
-        return self.fc(per_point.max(dim=1).values)
+            return self.fc(self.pointnet(xyz, pool_dim=1))
+        h, outputs = xyz, []
+        for conv in self.edge_convs:
+            h = conv(edge_features(h, self.config.dgcnn_k), pool_dim=2)
+            outputs.append(h)
+        return self.fc(self.fuse(torch.cat(outputs, dim=-1), pool_dim=1))
 
     def forward(self, xyz: torch.Tensor, geometry: None = None):
         return self.regressor(self.encode(xyz))
@@ -207,6 +224,29 @@ class DcpNet(nn.Module):
 def build_model(config: PointLocConfig) -> nn.Module:
     """The network the config names (`architecture`)."""
     return PointLocNet(config) if config.architecture == "pointloc" else DcpNet(config)
+
+
+def fold_batchnorm(model: nn.Module) -> nn.Module:
+    """An eval-mode copy of `model` with each Linear + BatchNorm1d pair of its shared MLPs folded
+    into one Linear (W' = s W, b' = beta - s mean, s = gamma / sqrt(var + eps)).
+
+    The same function as model.eval() up to float rounding, without the BatchNorm pass over every
+    grouped point; for inference only (folded weights cannot train BatchNorm).
+    """
+    from torch.nn.utils.fusion import fuse_linear_bn_eval  # noqa: PLC0415
+
+    folded = copy.deepcopy(model).eval()
+    for module in folded.modules():
+        if not isinstance(module, SharedMLP):
+            continue
+        layers: list[nn.Module] = []
+        for layer in module.layers:
+            if isinstance(layer, nn.BatchNorm1d) and layers and isinstance(layers[-1], nn.Linear):
+                layers[-1] = fuse_linear_bn_eval(layers[-1], layer)
+            else:
+                layers.append(layer)
+        module.layers = nn.ModuleList(layers)
+    return folded
 
 
 def parameter_count(model: nn.Module) -> int:

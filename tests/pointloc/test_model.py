@@ -92,3 +92,57 @@ def test_default_config_is_the_cpu_sized_one_and_valid():
         PointLocConfig(num_points=100)
     with pytest.raises(ValueError):
         PointLocConfig(no_such_key=1)
+
+
+def _with_batchnorm_statistics(config: PointLocConfig) -> torch.nn.Module:
+    """A model whose BatchNorm running statistics and affine terms are not the identity."""
+    torch.manual_seed(0)
+    model = build_model(config).train()
+    with torch.no_grad():
+        for module in model.modules():
+            if isinstance(module, torch.nn.BatchNorm1d):
+                module.weight.uniform_(0.5, 1.5)
+                module.bias.uniform_(-0.2, 0.2)
+        for seed in range(3):
+            model(_xyz(4, config.num_points, seed) * 3.0)
+    return model.eval()
+
+
+@pytest.mark.parametrize("architecture", ["pointloc", "dcp-pointnet", "dcp-dgcnn"])
+def test_folded_batchnorm_is_the_same_function(architecture):
+    """What inference runs (BatchNorm folded into the Linear layers, pool before the last ReLU)
+    equals the trained network in eval mode."""
+    from pointloc.model import fold_batchnorm  # noqa: PLC0415
+
+    config = tiny_config(architecture=architecture)
+    model = _with_batchnorm_statistics(config)
+    folded = fold_batchnorm(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm1d) for m in folded.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm1d) for m in model.modules())  # a copy
+    xyz = _xyz(3, config.num_points, seed=7) * 3.0
+    with torch.no_grad():
+        for a, b in zip(model(xyz), folded(xyz)):
+            torch.testing.assert_close(b, a, atol=1e-5, rtol=1e-4)
+
+
+def test_pooling_before_the_last_relu_matches_relu_then_max():
+    from pointloc.model import SharedMLP  # noqa: PLC0415
+
+    torch.manual_seed(0)
+    mlp = SharedMLP(5, [8, 6]).eval()
+    x = torch.randn(2, 7, 9, 5, requires_grad=True)
+    pooled = mlp(x, pool_dim=2)
+    torch.testing.assert_close(pooled, mlp(x).max(dim=2).values)
+    pooled.sum().backward()
+    grad = x.grad.clone()
+    x.grad = None
+    mlp(x).max(dim=2).values.sum().backward()
+    torch.testing.assert_close(grad, x.grad)
+
+
+def test_pose_head_runs_in_float32_under_bf16_autocast():
+    config = tiny_config()
+    model = build_model(config).eval()
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        t, q = model(_xyz(2, config.num_points))
+    assert t.dtype == torch.float32 and q.dtype == torch.float32
