@@ -22,6 +22,10 @@ from pointloc.inference import autocast
 from pointloc.losses import PoseLoss
 from pointloc.model import build_model, parameter_count
 
+# The default config's 'auto' radii as resolved on synthetic-town's training scans (metres);
+# the speed does not depend on them, a model needs numbers to be built without data.
+TOWN_RADII = [7.48, 23.33, 37.22, 66.6]
+
 
 def _sync(device: torch.device) -> None:
     if device.type == "cuda":
@@ -93,7 +97,7 @@ def main() -> None:
         return
     result = {"device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
               "torch": str(torch.__version__)}
-    result["default"] = measure(PointLocConfig(radius_scale=4.0), device, args.batch, args.repeats)
+    result["default"] = measure(PointLocConfig(sa_radii=TOWN_RADII), device, args.batch, args.repeats)
     result["paper"] = measure(paper_config(), device, args.batch, args.repeats)
     result["paper_bf16"] = measure(paper_config(precision="bf16"), device, args.batch, args.repeats)
     base = result["default"]["inference_ms_per_scan"]

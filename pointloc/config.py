@@ -28,13 +28,12 @@ class PointLocConfig(BaseModel):
     num_points: int = Field(8192, ge=16, description="points sampled from each scan (paper 20,480)")
     sa_centres: list[int] = Field([128, 64, 32, 16], min_length=1,
                                   description="FPS centres per set-abstraction layer")
-    sa_radii: list[float] = Field([0.4, 0.8, 1.6, 3.2], min_length=1,
-                                  description="ball-query radius per SA layer, metres "
-                                              "(multiplied by radius_scale)")
-    radius_scale: float | Literal["auto"] = Field(
-        "auto", description="factor on sa_radii; 'auto': median point range of the training "
-                            "scans / radius_reference_range_m, fixed at fit time")
-    radius_reference_range_m: float = Field(2.0, gt=0.0)
+    sa_radii: list[float] | Literal["auto"] = Field(
+        "auto", description="ball-query radius per SA layer, metres (times radius_scale); "
+                            "'auto': per layer, the median distance from an FPS centre to its "
+                            "K-th nearest point of the layer below on training scans (a typical "
+                            "ball then holds K distinct points), fixed at fit time")
+    radius_scale: float = Field(1.0, gt=0.0, description="factor on sa_radii")
     sa_samples: list[int] = Field([32, 16, 16, 16], min_length=1,
                                   description="points grouped per centre per SA layer")
     sa_mlps: list[list[int]] = Field([[64, 64, 128], [128, 128, 256], [128, 128, 256],
@@ -72,9 +71,9 @@ class PointLocConfig(BaseModel):
     geometry_backend: Literal["auto", "torch", "open3d"] = "auto"
 
     # -- optimisation -------------------------------------------------------------------------------
-    epochs: int = Field(16, ge=1)
+    epochs: int = Field(24, ge=1)
     batch_size: int = Field(16, ge=1)
-    learning_rate: float = Field(1e-3, gt=0.0)
+    learning_rate: float = Field(2e-4, gt=0.0)
     adam_betas: tuple[float, float] = (0.9, 0.999)
     weight_decay: float = Field(0.0, ge=0.0)
     lr_schedule: Literal["constant", "cosine"] = "cosine"
@@ -83,7 +82,7 @@ class PointLocConfig(BaseModel):
     learn_loss_weights: bool = True
     grad_clip_norm: float | None = Field(None, gt=0.0)
     max_train_seconds: float | None = Field(
-        840.0, gt=0.0, description="stop after the epoch that crosses this wall-clock budget "
+        1200.0, gt=0.0, description="stop after the epoch that crosses this wall-clock budget "
                                   "(a safety cap; the selected model is the best validated one)")
     validate_every: int = Field(1, ge=1, description="epochs between validation passes")
     checkpoint_every: int = Field(1, ge=1, description="epochs between writes of last.pt")
@@ -102,9 +101,10 @@ class PointLocConfig(BaseModel):
     @model_validator(mode="after")
     def _check_layers(self) -> PointLocConfig:
         n = len(self.sa_centres)
-        if not (len(self.sa_radii) == len(self.sa_samples) == len(self.sa_mlps) == n):
+        radii = n if self.sa_radii == "auto" else len(self.sa_radii)
+        if not (radii == len(self.sa_samples) == len(self.sa_mlps) == n):
             raise ValueError(f"sa_centres, sa_radii, sa_samples and sa_mlps need one entry per SA "
-                             f"layer; got {n}, {len(self.sa_radii)}, {len(self.sa_samples)}, "
+                             f"layer; got {n}, {radii}, {len(self.sa_samples)}, "
                              f"{len(self.sa_mlps)}")
         if self.architecture == "pointloc":
             previous = self.num_points
@@ -119,13 +119,13 @@ class PointLocConfig(BaseModel):
         return self
 
     def layer_specs(self):
-        """SA geometry with radii in metres (radius_scale applied; it must be resolved)."""
+        """SA geometry with radii in metres (radius_scale applied; 'auto' radii must be resolved)."""
         from pointloc.ops import LayerSpec  # noqa: PLC0415 - keeps config import torch-free
 
-        if self.radius_scale == "auto":
-            raise PointLocConfigError("radius_scale 'auto' is resolved from training scans at fit "
-                                      "time (pointloc.train.resolve_radius_scale); give a number "
-                                      "to build a model without training data")
+        if self.sa_radii == "auto":
+            raise PointLocConfigError("sa_radii 'auto' is resolved from training scans at fit "
+                                      "time (pointloc.train.resolve_radii); give numbers to "
+                                      "build a model without training data")
         return [LayerSpec(c, r * self.radius_scale, k)
                 for c, r, k in zip(self.sa_centres, self.sa_radii, self.sa_samples)]
 
@@ -136,7 +136,7 @@ def paper_config(**overrides: Any) -> PointLocConfig:
     values: dict[str, Any] = dict(
         num_points=20480, sa_centres=[2048, 1024, 512, 256], sa_radii=[0.2, 0.4, 0.8, 1.2],
         sa_samples=[64, 32, 16, 16], radius_scale=1.0, resample_each_epoch=True, gamma0=-3.0,
-        epochs=100, batch_size=32, lr_schedule="constant", precision="fp32",
+        epochs=100, batch_size=32, learning_rate=1e-3, lr_schedule="constant", precision="fp32",
         max_train_seconds=None, yaw_augmentation_deg=0.0)
     values.update(overrides)
     return PointLocConfig(**values)

@@ -2,8 +2,15 @@
 
 Poses are T_world_sensor 4x4 matrices. Targets per scan:
 - t: the translation, standardised with the training mean and std (per axis) when enabled;
-- log q: arccos(w) * v / ||v|| of the rotation's unit quaternion (w, v) on the w >= 0 hemisphere.
-The inverse maps de-standardise t and take exp(log q) = (cos |u|, sin |u| u / |u|), w >= 0.
+- log q: arccos(w) * v / ||v|| of the unit quaternion (w, v), on the w >= 0 hemisphere, of the
+  rotation relative to a reference heading Rz(yaw_ref): R_rel = Rz(yaw_ref)^T R.
+The inverse maps de-standardise t, take exp(log q) = (cos |u|, sin |u| u / |u|), w >= 0, and turn
+back by Rz(yaw_ref).
+
+Why the reference heading: on the w >= 0 hemisphere log q jumps from +pi/2 to -pi/2 (in its z
+part) where the heading crosses +-180 deg, and a regressor cannot follow a jump. A vehicle's
+headings cluster (a street grid: four of them), so yaw_ref puts the jump where the fewest training
+headings lie; the choice is stored with the translation mean and std.
 """
 
 from __future__ import annotations
@@ -17,6 +24,10 @@ from scipy.spatial.transform import Rotation
 from pointloc.errors import PointLocInputError
 
 MIN_TRANSLATION_STD_M = 1e-3  # floor on the per-axis std, so a flat axis (e.g. z) is not blown up
+# ... and a floor relative to the widest axis: a vehicle's or a handheld sensor's height varies by
+# centimetres, and standardised to unit variance that jitter would weigh in the loss as much as
+# the metres of x and y (a third of the translation gradient spent on noise).
+MIN_TRANSLATION_STD_FRACTION = 0.1
 
 
 def scan_seed(points: np.ndarray) -> int:
@@ -74,43 +85,78 @@ def quaternions_to_rotations(q_wxyz: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(np.concatenate([q[:, 1:], q[:, :1]], axis=1)).as_matrix()
 
 
+def headings(rotations: np.ndarray) -> np.ndarray:
+    """Heading (yaw of the sensor x axis in the world xy plane), radians: [M, 3, 3] -> [M]."""
+    r = np.asarray(rotations, dtype=np.float64)
+    return np.arctan2(r[:, 1, 0], r[:, 0, 0])
+
+
+def reference_heading(rotations: np.ndarray, window_deg: float = 15.0) -> float:
+    """yaw_ref (rad) that puts relative heading +-180 deg where the fewest headings of
+    `rotations` [M, 3, 3] lie within +-window_deg (ties: farthest from any heading), on a
+    1-degree grid."""
+    yaw = headings(rotations)
+    if len(yaw) == 0:
+        return 0.0
+    cuts = np.radians(np.arange(-180.0, 180.0, 1.0))
+    apart = np.abs(np.angle(np.exp(1j * (cuts[:, None] - yaw[None, :]))))  # [360, M], in [0, pi]
+    crowd = (apart <= np.radians(window_deg)).sum(axis=1)
+    clearance = apart.min(axis=1)
+    best = np.lexsort((-clearance, crowd))[0]
+    return float(np.angle(np.exp(1j * (cuts[best] + np.pi))))
+
+
+def _yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 @dataclass(frozen=True)
 class PoseNormalizer:
-    """Maps poses to network targets and back. t_mean, t_std: (3,) metres."""
+    """Maps poses to network targets and back. t_mean, t_std: (3,) metres; yaw_ref: radians
+    (rotations are regressed relative to Rz(yaw_ref), see the module docstring)."""
 
     t_mean: np.ndarray
     t_std: np.ndarray
+    yaw_ref: float = 0.0
 
     @classmethod
     def fit(cls, poses: np.ndarray, standardize: bool = True) -> PoseNormalizer:
-        """From training poses [M, 4, 4]; identity map (mean 0, std 1) when not standardising."""
-        t = np.asarray(poses, dtype=np.float64)[:, :3, 3]
+        """From training poses [M, 4, 4]; translation identity map (mean 0, std 1) when not
+        standardising."""
+        p = np.asarray(poses, dtype=np.float64)
+        yaw_ref = reference_heading(p[:, :3, :3])
         if not standardize:
-            return cls(np.zeros(3), np.ones(3))
-        return cls(t.mean(axis=0), np.maximum(t.std(axis=0), MIN_TRANSLATION_STD_M))
+            return cls(np.zeros(3), np.ones(3), yaw_ref)
+        t = p[:, :3, 3]
+        std = t.std(axis=0)
+        floor = max(MIN_TRANSLATION_STD_M, MIN_TRANSLATION_STD_FRACTION * float(std.max()))
+        return cls(t.mean(axis=0), np.maximum(std, floor), yaw_ref)
 
     def encode(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """poses [M, 4, 4] -> (t targets [M, 3], log q targets [M, 3]) float32."""
         p = np.asarray(poses, dtype=np.float64)
         t = (p[:, :3, 3] - self.t_mean) / self.t_std
-        return t.astype(np.float32), rotations_to_log_quaternions(p[:, :3, :3]).astype(np.float32)
+        relative = _yaw_matrix(self.yaw_ref).T @ p[:, :3, :3]
+        return t.astype(np.float32), rotations_to_log_quaternions(relative).astype(np.float32)
 
     def decode(self, t_out: np.ndarray, log_q_out: np.ndarray) -> np.ndarray:
         """Network outputs [M, 3], [M, 3] -> poses [M, 4, 4] float64 (T_world_sensor)."""
         t = np.asarray(t_out, dtype=np.float64) * self.t_std + self.t_mean
-        rotations = quaternions_to_rotations(log_quaternions_to_quaternions(log_q_out))
+        relative = quaternions_to_rotations(log_quaternions_to_quaternions(log_q_out))
         poses = np.tile(np.eye(4), (len(t), 1, 1))
-        poses[:, :3, :3] = rotations
+        poses[:, :3, :3] = _yaw_matrix(self.yaw_ref) @ relative
         poses[:, :3, 3] = t
         return poses
 
-    def to_dict(self) -> dict[str, list[float]]:
-        return {"t_mean": [float(x) for x in self.t_mean], "t_std": [float(x) for x in self.t_std]}
+    def to_dict(self) -> dict[str, list[float] | float]:
+        return {"t_mean": [float(x) for x in self.t_mean], "t_std": [float(x) for x in self.t_std],
+                "yaw_ref": float(self.yaw_ref)}
 
     @classmethod
     def from_dict(cls, data: dict) -> PoseNormalizer:
         return cls(np.asarray(data["t_mean"], dtype=np.float64),
-                   np.asarray(data["t_std"], dtype=np.float64))
+                   np.asarray(data["t_std"], dtype=np.float64), float(data.get("yaw_ref", 0.0)))
 
 
 def pose_errors(estimated: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

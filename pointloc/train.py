@@ -39,6 +39,7 @@ from pointloc.errors import PointLocInputError
 from pointloc.inference import autocast, model_payload, resolve_device
 from pointloc.losses import PoseLoss
 from pointloc.model import build_model
+from pointloc.ops import farthest_point_sample, gather_points
 
 logger = logging.getLogger("pointloc")
 
@@ -118,15 +119,32 @@ def predict_scans(net: nn.Module, scans: list[np.ndarray], normalizer: PoseNorma
     return np.concatenate(out)
 
 
-def resolve_radius_scale(config: PointLocConfig, scans: ScanSet) -> PointLocConfig:
-    """Fix radius_scale = 'auto' to median point range / radius_reference_range_m (a number)."""
-    if config.radius_scale != "auto":
+def resolve_radii(config: PointLocConfig, scans: ScanSet, max_scans: int = 24) -> PointLocConfig:
+    """Fix sa_radii = 'auto' to measured radii (metres) on up to `max_scans` training scans.
+
+    Layer l's radius is the median, over its FPS centres, of the distance to the K_l-th nearest
+    point of layer l-1, so a typical ball holds K_l distinct points. Fixed radii do not carry
+    over between clouds: FPS spreads few centres over a street-sized scan and balls sized for a
+    room then hold only their own centre, which leaves the upper SA layers with nothing to pool.
+    """
+    if config.sa_radii != "auto" or config.architecture != "pointloc":
         return config
-    ranges = [float(np.median(np.linalg.norm(p[:, :3], axis=1))) for p in scans.points[:: max(1, len(scans) // 200)]]
-    scale = float(np.median(ranges)) / config.radius_reference_range_m
-    scale = float(np.clip(round(scale, 3), 0.05, 100.0))
-    logger.info("pointloc: radius_scale auto -> %.3f (median point range %.2f m)", scale, np.median(ranges))
-    return config.model_copy(update={"radius_scale": scale})
+    chosen = np.linspace(0, len(scans) - 1, min(max_scans, len(scans))).round().astype(int)
+    xyz = torch.from_numpy(np.stack([inference_sample(scans.points[i], config.num_points)
+                                     for i in np.unique(chosen)]))
+    radii = []
+    with torch.no_grad():
+        for centres, samples in zip(config.sa_centres, config.sa_samples):
+            index = farthest_point_sample(xyz, centres, config.geometry_backend)
+            picked = gather_points(xyz, index)
+            k = min(samples, xyz.shape[1])
+            kth = torch.cat([torch.cdist(picked[b:b + 1], xyz[b:b + 1]).topk(k, largest=False).values[..., -1]
+                             for b in range(xyz.shape[0])], dim=1)
+            radii.append(round(float(kth.median()), 4))
+            xyz = picked
+    radii = [max(r, 1e-4) for r in radii]
+    logger.info("pointloc: sa_radii auto -> %s m", radii)
+    return config.model_copy(update={"sa_radii": radii})
 
 
 def _pools(scans: ScanSet, config: PointLocConfig) -> list[np.ndarray]:
@@ -217,7 +235,7 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
         keep = np.linspace(0, len(train_set) - 1, config.max_train_scans).round().astype(int)
         train_set = ScanSet([train_set.points[i] for i in keep], train_set.poses[keep])
 
-    config = resolve_radius_scale(config, train_set)
+    config = resolve_radii(config, train_set)
     if config.yaw_augmentation_deg == "auto":
         config = config.model_copy(update={
             "yaw_augmentation_deg": 180.0 if config.environment == "indoor" else 0.0})

@@ -3,9 +3,8 @@
 architecture: dcp-pointnet
 num_points: 8192
 sa_centres: [128, 64, 32, 16]
-sa_radii: [0.4, 0.8, 1.6, 3.2]
-radius_scale: auto
-radius_reference_range_m: 2.0
+sa_radii: auto
+radius_scale: 1.0
 sa_samples: [32, 16, 16, 16]
 sa_mlps:
 - [64, 64, 128]
@@ -28,9 +27,9 @@ yaw_augmentation_deg: auto
 max_train_scans: null
 pool_factor: 2.0
 geometry_backend: auto
-epochs: 16
+epochs: 24
 batch_size: 16
-learning_rate: 0.001
+learning_rate: 0.0002
 adam_betas: [0.9, 0.999]
 weight_decay: 0.0
 lr_schedule: cosine
@@ -38,7 +37,7 @@ beta0: 0.0
 gamma0: 0.0
 learn_loss_weights: true
 grad_clip_norm: null
-max_train_seconds: 840.0
+max_train_seconds: 1200.0
 validate_every: 1
 checkpoint_every: 1
 selection_statistic: auto

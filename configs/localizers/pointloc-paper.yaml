@@ -5,7 +5,6 @@ num_points: 20480
 sa_centres: [2048, 1024, 512, 256]
 sa_radii: [0.2, 0.4, 0.8, 1.2]
 radius_scale: 1.0
-radius_reference_range_m: 2.0
 sa_samples: [64, 32, 16, 16]
 sa_mlps:
 - [64, 64, 128]

@@ -4,7 +4,6 @@ num_points: 256
 sa_centres: [64, 32, 16]
 sa_radii: [0.4, 0.8, 1.6]
 radius_scale: 1.0
-radius_reference_range_m: 2.0
 sa_samples: [8, 8, 8]
 sa_mlps:
 - [16, 16, 32]
@@ -28,7 +27,7 @@ pool_factor: 2.0
 geometry_backend: torch
 epochs: 2
 batch_size: 4
-learning_rate: 0.001
+learning_rate: 0.0002
 adam_betas: [0.9, 0.999]
 weight_decay: 0.0
 lr_schedule: constant

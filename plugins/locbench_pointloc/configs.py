@@ -41,13 +41,13 @@ class PointLocPaperConfig(PointLocMethodConfig):
 
     num_points: int = 20480
     sa_centres: list[int] = [2048, 1024, 512, 256]
-    sa_radii: list[float] = [0.2, 0.4, 0.8, 1.2]
+    sa_radii: list[float] | Literal["auto"] = [0.2, 0.4, 0.8, 1.2]
     sa_samples: list[int] = [64, 32, 16, 16]
     epochs: int = 100
     batch_size: int = 32
+    learning_rate: float = 1e-3
     lr_schedule: Literal["constant", "cosine"] = "constant"
     precision: Literal["fp32", "bf16"] = "fp32"
-    radius_scale: float | Literal["auto"] = 1.0
     max_train_seconds: float | None = None
     yaw_augmentation_deg: float | Literal["auto"] = 0.0
     gamma0: float = -3.0

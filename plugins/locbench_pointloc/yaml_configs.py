@@ -17,24 +17,27 @@ HEADERS: dict[str, str] = {
     "pointloc": """\
 # PointLoc, CPU-sized default (method `pointloc`). Mirrors pointloc.config.PointLocConfig defaults.
 # Chosen so that `locbench run --methods pointloc,...` on synthetic-town (default size, 1,172 map
-# scans) trains on 2 CPU cores inside the main job's ~10-15 min budget; the network is the paper's:
+# scans) trains on 2 CPU cores in about 12 minutes; the network is the paper's:
 # - Same layers and widths as the paper (SA MLPs, self-attention, group-all 256-512-1024, FC 1024,
 #   two 1024-512-128-64-3 branches): 3.29 M parameters, 13.2 MB model.pt.
 # - SA centres 128/64/32/16 (paper 2048/1024/512/256) with 32/16/16/16 samples (paper
 #   64/32/16/16): the SA MLPs run on centres x samples rows, ~25x fewer FLOPs per scan.
 # - num_points 8192 (paper 20,480): sets the point density inside the balls; the geometry (FPS,
 #   ball query, open3d kernels) costs a few ms per scan and the network cost does not depend on it.
-# - Radii 0.4/0.8/1.6/3.2 m times radius_scale; 'auto' = median point range of the training scans
-#   / 2 m (synthetic-room 0.65, synthetic-town 4.26), so one default serves rooms and streets. The
-#   resolved number is stored in the checkpoint.
+# - sa_radii 'auto': measured on the training scans so that a typical ball holds its K distinct
+#   points (synthetic-town: 7.5/23/37/67 m); stored in the checkpoint. With radii scaled from the
+#   paper's, SA2-4 balls held only their own centre and the model stayed at the mean pose
+#   (town, 8 epochs: val mean 53 m with them, 10.6 m with 'auto').
+# - Rotations are regressed relative to a fitted reference heading (pointloc.data), which moves
+#   log q's jump at +-180 deg off the street grid's headings (town rotation error at 8 epochs:
+#   21 deg without, 12 deg with).
 # - gamma0 = 0 (paper -3). With standardised t the paper's init weights rotation 20x over
 #   translation; beta/gamma move ~lr per step, so in a few hundred steps translation barely
-#   trained (measured: train t L1 1.84 vs 1.16 after 200 steps on synthetic-room quick).
-#   configs/pointloc/paper.yaml keeps -3.
-# - lr 1e-3 with cosine decay (3e-3 collapsed to the mean pose, 3e-4 slower); batch 16 (batch 4
-#   learned slower per compute); 16 epochs; bf16 autocast (AMX) for the network.
+#   trained. configs/pointloc/paper.yaml keeps -3.
+# - lr 2e-4 with cosine decay (town, 8 epochs: 1e-3 reached 53 m, 2e-4 27 m; 5e-5 slower); batch
+#   16; 24 epochs; bf16 autocast (AMX) for the encoder.
 # - yaw_augmentation_deg 'auto': scans turned by a random yaw (label turned with them) indoors.
-# - max_train_seconds 840 caps training on a slow or busy machine; the selected model is the best
+# - max_train_seconds 1200 caps training on a slow or busy machine; the selected model is the best
 #   validated epoch so far. Model selection on the validation split only.
 """,
     "pointloc-no-attention": "# PointLoc ablation: without the self-attention mask (paper 'w/o SA').\n",

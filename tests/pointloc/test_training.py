@@ -94,15 +94,25 @@ def test_same_seed_same_weights_different_seed_different_weights(tmp_path):
     assert torch.equal(w[0][key], w[1][key]) and not torch.equal(w[0][key], w[2][key])
 
 
-def test_auto_radius_scale_follows_the_scan_size_and_is_stored(tmp_path):
+def test_auto_radii_fill_the_balls_scale_with_the_scene_and_are_stored(tmp_path):
+    """'auto' radii: a typical ball holds its K distinct points at every layer (fixed radii can
+    leave the upper layers pooling their own centre only), and scaling the scans by 5 scales them."""
+    from pointloc.model import build_model  # noqa: PLC0415
+
     train_set, _ = _tiny_sets()
     big = ScanSet([p * 5.0 for p in train_set.points], train_set.poses)
-    scales = []
+    radii = []
     for name, scans in [("small", train_set), ("big", big)]:
-        result = train(tiny_config(epochs=1, radius_scale="auto"), scans, None, tmp_path / name)
-        scales.append(load_checkpoint(result.model_path)["config"]["radius_scale"])
-    assert all(isinstance(s, float) for s in scales)
-    assert abs(scales[1] / scales[0] - 5.0) < 0.1
+        result = train(tiny_config(epochs=1, sa_radii="auto"), scans, None, tmp_path / name)
+        radii.append(load_checkpoint(result.model_path)["config"]["sa_radii"])
+    assert all(isinstance(r, float) for r in radii[0])
+    np.testing.assert_allclose(np.array(radii[1]) / np.array(radii[0]), 5.0, rtol=0.02)
+    config = tiny_config(sa_radii=radii[0])
+    net = build_model(config)
+    xyz = torch.from_numpy(_epoch_batch(_pools(train_set, config), np.arange(4), config, 0))
+    for (_, group), spec in zip(net.geometry(xyz), net.layer_specs):
+        distinct = np.mean([len(np.unique(row)) for row in group.reshape(-1, spec.samples).numpy()])
+        assert distinct >= spec.samples / 3, (spec, distinct)
 
 
 def test_time_cap_stops_early_and_still_leaves_a_model(tmp_path):
