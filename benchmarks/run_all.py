@@ -27,7 +27,9 @@ NOT_BENCHMARKS = {"run_all"}
 # defaults are the fuller measurement; run a script by hand for those.
 SUITE_ARGS: dict[str, list[str]] = {
     "sim_generate": ["synthetic-town", "--size", "quick"],
-    "retrieval": ["--size", "quick", "--methods", "scancontext", "--scale", "100000"],
+    # Both methods at 100k entries; vlad trains 40 s (its latency, not its accuracy, is the figure).
+    "retrieval": ["--size", "quick", "--methods", "scancontext", "vlad", "--scale", "100000",
+                  "--threads", "2", "--set", "vlad.max_train_seconds=40"],
     "retrieval_database": ["--queries", "20", "--budget-s", "2"],
     "classical_speed": ["--size", "quick", "--frames", "20", "--kiss-frames", "40"],
     "classical_accuracy": ["--size", "quick", "--methods", "icp,kiss", "--stride", "2"],

@@ -33,7 +33,9 @@ class SharedMLP(nn.Module):
         b, n, _ = x.shape
         for linear, norm in zip(self.linears, self.norms):
             x = linear(x)
-            x = F.relu(norm(x.reshape(b * n, -1)).reshape(b, n, -1))
+            if not isinstance(norm, nn.Identity):  # folded into `linear` (fold_batchnorm)
+                x = norm(x.reshape(b * n, -1)).reshape(b, n, -1)
+            x = F.relu(x)
         return x
 
 
@@ -135,6 +137,29 @@ class PointNetVLAD(nn.Module):
             raise ValueError(f"PointNetVLAD expects points [B, N, 3], got {tuple(points.shape)}")
         features, transform = self.backbone(points)
         return self.pool(features.float()), transform
+
+
+def fold_batchnorm(model: nn.Module) -> nn.Module:
+    """An eval-mode copy of `model` with the BatchNorm of every shared MLP and T-Net head folded
+    into the Linear before it (W' = s W, b' = beta - s mean, s = gamma / sqrt(var + eps)): the same
+    function up to float rounding, without a normalisation pass over every point. Inference only."""
+    import copy  # noqa: PLC0415
+
+    from torch.nn.utils.fusion import fuse_linear_bn_eval  # noqa: PLC0415
+
+    folded = copy.deepcopy(model).eval()
+    for module in folded.modules():
+        if isinstance(module, SharedMLP):
+            for i, (linear, norm) in enumerate(zip(module.linears, module.norms)):
+                module.linears[i] = fuse_linear_bn_eval(linear, norm)
+                module.norms[i] = nn.Identity()
+        elif isinstance(module, TransformNet):
+            layers = list(module.head)
+            for i in range(len(layers) - 1):
+                if isinstance(layers[i], nn.Linear) and isinstance(layers[i + 1], nn.BatchNorm1d):
+                    layers[i], layers[i + 1] = fuse_linear_bn_eval(layers[i], layers[i + 1]), nn.Identity()
+            module.head = nn.Sequential(*layers)
+    return folded
 
 
 def feature_transform_penalty(transform: torch.Tensor | None) -> torch.Tensor:

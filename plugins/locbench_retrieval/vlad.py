@@ -70,6 +70,7 @@ class VladLocalizer(RetrievalLocalizer):
     def __init__(self, config: VladConfig):
         super().__init__(config)
         self.model = None
+        self._inference_model = None  # self.model with BatchNorm folded (built on first embed)
         self.database: DescriptorDatabase | None = None
         self.max_range_m: float | None = None
         self.device = "cpu"
@@ -109,9 +110,12 @@ class VladLocalizer(RetrievalLocalizer):
 
         if self.model is None:
             raise LocalizerError("vlad: not fitted (call fit() or load() first)")
-        self.model.eval()
+        if self._inference_model is None:
+            from locbench_retrieval.pointnetvlad import fold_batchnorm  # noqa: PLC0415
+
+            self._inference_model = fold_batchnorm(self.model)
         with torch.inference_mode(), self._autocast():
-            descriptor, _ = self.model(torch.from_numpy(np.ascontiguousarray(batch)).to(self.device))
+            descriptor, _ = self._inference_model(torch.from_numpy(np.ascontiguousarray(batch)).to(self.device))
         return descriptor.float().cpu().numpy().astype(np.float32)
 
     # -- fitting -------------------------------------------------------------------------------
@@ -143,6 +147,7 @@ class VladLocalizer(RetrievalLocalizer):
                             len(clouds), cfg.num_points, self.max_range_m, positive_r, negative_r)
 
         self.model = self._build_model(context.device)
+        self._inference_model = None
         self._checkpoint_bytes = None
         self.training_summary = self._train(clouds, poses_arr[:, :3, 3], positive_r, negative_r, rng, context)
         descriptors = np.concatenate([self.embed(clouds[s:s + cfg.embed_batch_size])
@@ -357,6 +362,7 @@ class VladLocalizer(RetrievalLocalizer):
             raise LocalizerError(f"{directory / 'weights.pt'}: cannot load vlad weights "
                                  f"({type(exc).__name__}: {exc})") from exc
         self.model = model
+        self._inference_model = None
         self._checkpoint_bytes = None
         self.max_range_m = float(state["max_range_m"])
         self.seed = int(state.get("seed", 0))

@@ -11,7 +11,7 @@ from locbench.protocols import FitContext  # noqa: E402
 from locbench.types import PointCloud  # noqa: E402
 from locbench_retrieval.common import required_candidate_count  # noqa: E402
 from locbench_retrieval.config import VladConfig  # noqa: E402
-from locbench_retrieval.pointnetvlad import PointNetVLAD, lazy_quadruplet_loss  # noqa: E402
+from locbench_retrieval.pointnetvlad import PointNetVLAD, fold_batchnorm, lazy_quadruplet_loss  # noqa: E402
 from locbench_retrieval.vlad import VladLocalizer, sample_points  # noqa: E402
 
 from .world import loop_poses, make_sequence, make_world, scan  # noqa: E402
@@ -191,3 +191,23 @@ def test_corrupt_or_malicious_weights_raise_localizer_error(fitted, tmp_path, ca
     (tmp_path / "weights.pt").write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(LocalizerError, match=r"weights\.pt"):
         VladLocalizer(VladConfig(**TINY)).load(tmp_path)
+
+
+def test_folded_batchnorm_network_is_the_same_function():
+    """What embed() runs (BatchNorm folded into the Linear layers) equals the eval network."""
+    torch.manual_seed(0)
+    model = PointNetVLAD(32, 4, 16, input_transform=True, feature_transform=True).train()
+    with torch.no_grad():
+        for module in model.modules():
+            if isinstance(module, torch.nn.BatchNorm1d):
+                module.weight.uniform_(0.5, 1.5)
+                module.bias.uniform_(-0.2, 0.2)
+        for _ in range(3):
+            model(torch.randn(4, 64, 3))
+    model.eval()
+    folded = fold_batchnorm(model)
+    points = torch.randn(2, 64, 3)
+    with torch.no_grad():
+        torch.testing.assert_close(folded(points)[0], model(points)[0], atol=1e-5, rtol=1e-4)
+    assert sum(isinstance(m, torch.nn.BatchNorm1d) for m in folded.modules()) < sum(
+        isinstance(m, torch.nn.BatchNorm1d) for m in model.modules())
