@@ -12,7 +12,7 @@ import pytest
 from locbench.config import build_config, load_yaml
 from locbench.errors import LocalizerError
 from locbench.protocols import Candidate, FitContext
-from locbench.types import PointCloud, Pose, Sequence
+from locbench.types import PointCloud, Pose
 from tests.classical.guesses import NoisyOracle
 
 ROOT = Path(__file__).resolve().parents[2]
