@@ -10,6 +10,8 @@ from pointloc.config import PointLocConfig, paper_config, tiny_config
 from pointloc.losses import PoseLoss
 from pointloc.model import PointLocNet, attention_mask, build_model, parameter_count
 
+from ..batchnorm import with_batchnorm_statistics
+
 PAPER_PARAMETERS = 3.3e6
 
 
@@ -97,15 +99,8 @@ def test_default_config_is_the_cpu_sized_one_and_valid():
 def _with_batchnorm_statistics(config: PointLocConfig) -> torch.nn.Module:
     """A model whose BatchNorm running statistics and affine terms are not the identity."""
     torch.manual_seed(0)
-    model = build_model(config).train()
-    with torch.no_grad():
-        for module in model.modules():
-            if isinstance(module, torch.nn.BatchNorm1d):
-                module.weight.uniform_(0.5, 1.5)
-                module.bias.uniform_(-0.2, 0.2)
-        for seed in range(3):
-            model(_xyz(4, config.num_points, seed) * 3.0)
-    return model.eval()
+    return with_batchnorm_statistics(
+        build_model(config), lambda: [(_xyz(4, config.num_points, seed) * 3.0,) for seed in range(3)])
 
 
 @pytest.mark.parametrize("architecture", ["pointloc", "dcp-pointnet", "dcp-dgcnn"])

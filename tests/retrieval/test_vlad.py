@@ -12,6 +12,8 @@ from locbench.types import PointCloud  # noqa: E402
 from locbench_retrieval.common import required_candidate_count  # noqa: E402
 from locbench_retrieval.config import VladConfig  # noqa: E402
 from locbench_retrieval.pointnetvlad import PointNetVLAD, fold_batchnorm, lazy_quadruplet_loss  # noqa: E402
+
+from ..batchnorm import with_batchnorm_statistics  # noqa: E402
 from locbench_retrieval.vlad import VladLocalizer, sample_points  # noqa: E402
 
 from .world import loop_poses, make_sequence, make_world, scan  # noqa: E402
@@ -196,15 +198,8 @@ def test_corrupt_or_malicious_weights_raise_localizer_error(fitted, tmp_path, ca
 def test_folded_batchnorm_network_is_the_same_function():
     """What embed() runs (BatchNorm folded into the Linear layers) equals the eval network."""
     torch.manual_seed(0)
-    model = PointNetVLAD(32, 4, 16, input_transform=True, feature_transform=True).train()
-    with torch.no_grad():
-        for module in model.modules():
-            if isinstance(module, torch.nn.BatchNorm1d):
-                module.weight.uniform_(0.5, 1.5)
-                module.bias.uniform_(-0.2, 0.2)
-        for _ in range(3):
-            model(torch.randn(4, 64, 3))
-    model.eval()
+    model = with_batchnorm_statistics(PointNetVLAD(32, 4, 16, input_transform=True, feature_transform=True),
+                                      lambda: [(torch.randn(4, 64, 3),) for _ in range(3)])
     folded = fold_batchnorm(model)
     points = torch.randn(2, 64, 3)
     with torch.no_grad():
