@@ -79,7 +79,6 @@ def inference(config: PointLocConfig, repeats: int) -> dict:
     raw = scan()
     xyz_np = inference_sample(raw, config.num_points)[None]
     xyz = torch.from_numpy(xyz_np)
-    reference = model
     specs = config.layer_specs()
 
     def ref_geo(x=xyz):
@@ -89,12 +88,12 @@ def inference(config: PointLocConfig, repeats: int) -> dict:
 
     def ref_net():
         with torch.inference_mode():
-            return reference(xyz, geo)
+            return model(xyz, geo)  # the reference: BatchNorm in eval mode, float32
 
     def ref_whole():
         x = torch.from_numpy(inference_sample(raw, config.num_points)[None])
         with torch.inference_mode():
-            return reference(x, ref_geo(x))
+            return model(x, ref_geo(x))
 
     with torch.inference_mode():
         t_ref, q_ref = ref_net()

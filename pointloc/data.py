@@ -106,7 +106,8 @@ def reference_heading(rotations: np.ndarray, window_deg: float = 15.0) -> float:
     return float(np.angle(np.exp(1j * (cuts[best] + np.pi))))
 
 
-def _yaw_matrix(yaw: float) -> np.ndarray:
+def yaw_matrix(yaw: float) -> np.ndarray:
+    """Rz(yaw): the 3x3 rotation about z by `yaw` radians (counter-clockwise seen from above)."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -137,7 +138,7 @@ class PoseNormalizer:
         """poses [M, 4, 4] -> (t targets [M, 3], log q targets [M, 3]) float32."""
         p = np.asarray(poses, dtype=np.float64)
         t = (p[:, :3, 3] - self.t_mean) / self.t_std
-        relative = _yaw_matrix(self.yaw_ref).T @ p[:, :3, :3]
+        relative = yaw_matrix(self.yaw_ref).T @ p[:, :3, :3]
         return t.astype(np.float32), rotations_to_log_quaternions(relative).astype(np.float32)
 
     def decode(self, t_out: np.ndarray, log_q_out: np.ndarray) -> np.ndarray:
@@ -145,7 +146,7 @@ class PoseNormalizer:
         t = np.asarray(t_out, dtype=np.float64) * self.t_std + self.t_mean
         relative = quaternions_to_rotations(log_quaternions_to_quaternions(log_q_out))
         poses = np.tile(np.eye(4), (len(t), 1, 1))
-        poses[:, :3, :3] = _yaw_matrix(self.yaw_ref) @ relative
+        poses[:, :3, :3] = yaw_matrix(self.yaw_ref) @ relative
         poses[:, :3, 3] = t
         return poses
 

@@ -34,7 +34,7 @@ from torch import nn
 from pointloc.checkpoint import load_checkpoint, save_checkpoint
 from pointloc.config import PointLocConfig, load_config
 from pointloc.data import (PoseNormalizer, ScanSet, inference_sample, pose_errors,
-                           rotations_to_log_quaternions, sample_points)
+                           rotations_to_log_quaternions, sample_points, yaw_matrix)
 from pointloc.errors import PointLocInputError
 from pointloc.inference import autocast, model_payload, resolve_device
 from pointloc.losses import PoseLoss
@@ -172,9 +172,8 @@ def _epoch_batch(pools: list[np.ndarray], indices: np.ndarray, config: PointLocC
             xyz = xyz + rng.normal(0.0, config.jitter_m, xyz.shape).astype(np.float32)
         pose = poses[i] if poses is not None else None
         if config.yaw_augmentation_deg > 0:
-            yaw = np.radians(rng.uniform(-config.yaw_augmentation_deg, config.yaw_augmentation_deg))
-            c, s = np.cos(yaw), np.sin(yaw)
-            turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            turn = yaw_matrix(np.radians(rng.uniform(-config.yaw_augmentation_deg,
+                                                     config.yaw_augmentation_deg)))
             xyz = (xyz @ turn.T.astype(np.float32)).astype(np.float32)  # p' = Rz p
             if pose is not None:
                 pose = pose.copy()

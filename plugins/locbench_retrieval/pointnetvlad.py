@@ -33,9 +33,7 @@ class SharedMLP(nn.Module):
         b, n, _ = x.shape
         for linear, norm in zip(self.linears, self.norms):
             x = linear(x)
-            if not isinstance(norm, nn.Identity):  # folded into `linear` (fold_batchnorm)
-                x = norm(x.reshape(b * n, -1)).reshape(b, n, -1)
-            x = F.relu(x)
+            x = F.relu(norm(x.reshape(b * n, -1)).reshape(b, n, -1))  # norm: Identity once folded
         return x
 
 
