@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
 from locbench.errors import LocalizerError  # noqa: E402
 from locbench.plugins import get_registry  # noqa: E402
-from locbench.protocols import FitContext  # noqa: E402
+from locbench.runner import build_fit_context  # noqa: E402
 from locbench.registry import DatasetOptions  # noqa: E402
 
 
@@ -75,11 +75,10 @@ def main() -> None:
               "query_frames": sum(len(s) for s in queries), "methods": {}}
     for name in args.methods.split(","):
         spec = registry.localizer(name)
-        loc = spec.create(overrides.get(name, {}))
+        loc = registry.create(spec, overrides.get(name, {}))
         with tempfile.TemporaryDirectory() as work:
             start = time.perf_counter()
-            loc.fit(maps, FitContext(Path(work), dataset=dataset, registry=registry,
-                                     validation=dataset.split("validation"), progress=False))
+            loc.fit(maps, build_fit_context(dataset, Path(work), progress=False))
             fit_s = time.perf_counter() - start
         t_err, r_err, latency, converged, failures, frames = [], [], [], [], 0, 0
         smoothed_t, fixes = [], 0

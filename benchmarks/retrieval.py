@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
 from locbench.metrics import place_recognition_recall  # noqa: E402
-from locbench.protocols import FitContext  # noqa: E402
+from locbench.runner import build_fit_context  # noqa: E402
 from locbench.registry import DatasetOptions, Registry  # noqa: E402
 from locbench.types import PointCloud  # noqa: E402
 from locbench_retrieval.common import required_candidate_count  # noqa: E402
@@ -90,7 +90,7 @@ def _pad_database(localizer, method: str, size: int, rng: np.random.Generator):
 def evaluate(method: str, overrides: dict, dataset, args, registry: Registry) -> dict:
     spec = registry.localizer(method)
     config = spec.make_config(overrides)
-    localizer = spec.create(config)
+    localizer = registry.create(spec, config)
     logger = logging.getLogger("retrieval-bench")
     t0 = time.perf_counter()
     if args.state_dir and (Path(args.state_dir) / method / "state.json").is_file():
@@ -98,9 +98,7 @@ def evaluate(method: str, overrides: dict, dataset, args, registry: Registry) ->
         fit_s, fitted_now = time.perf_counter() - t0, False
     else:
         with tempfile.TemporaryDirectory() as work:
-            localizer.fit(dataset.split("map"), FitContext(work_dir=Path(work), seed=args.seed,
-                                                           validation=dataset.split("validation"),
-                                                           dataset=dataset, logger=logger))
+            localizer.fit(dataset.split("map"), build_fit_context(dataset, Path(work), seed=args.seed))
         fit_s, fitted_now = time.perf_counter() - t0, True
         if args.state_dir:
             out = Path(args.state_dir) / method

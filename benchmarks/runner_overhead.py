@@ -16,6 +16,7 @@ import json
 import os
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -28,8 +29,7 @@ def main() -> dict:
                         help="fastest real method's ms per frame (default: measure scancontext here)")
     args = parser.parse_args()
 
-    from locbench.protocols import FitContext
-    from locbench.runner import run_sequence
+    from locbench.runner import build_fit_context, run_sequence
     from locbench.testing import tiny_dataset
     from locbench.types import Sequence
     from locbench_baselines.mean_pose import MeanPoseConfig, MeanPoseLocalizer
@@ -43,7 +43,7 @@ def main() -> dict:
     seq = Sequence("bench", poses, np.arange(n) * 0.1, lambda j: clouds[j % len(clouds)],
                    metadata={"environment": "outdoor"})
     localizer = MeanPoseLocalizer(MeanPoseConfig())
-    localizer.fit(dataset.split("map"), FitContext(work_dir=os.getcwd()))
+    localizer.fit(dataset.split("map"), build_fit_context(dataset, Path(os.getcwd())))
 
     def load_seconds() -> float:
         start = time.perf_counter()
@@ -73,9 +73,8 @@ def main() -> dict:
     if fastest_ms is None:
         from locbench.plugins import get_registry
 
-        spec = get_registry().localizer("scancontext")
-        sc = spec.create({})
-        sc.fit(dataset.split("map"), FitContext(work_dir=os.getcwd(), dataset=dataset))
+        sc = get_registry().create("scancontext", {})
+        sc.fit(dataset.split("map"), build_fit_context(dataset, Path(os.getcwd())))
         times = []
         for c in clouds[:32]:
             t0 = time.perf_counter()

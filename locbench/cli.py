@@ -48,14 +48,9 @@ def _split_list(value: Optional[str]) -> Optional[list[str]]:
     return items or None
 
 
-def _overrides(*, methods, dataset, quick, seed, threads, device, max_frames, map_, val, query, query_every,
+def _overrides(*, dataset, quick, seed, threads, device, max_frames, map_, val, query, query_every,
                no_cache) -> dict:
     values: dict = {}
-    if methods is not None:
-        names = _split_list(methods)
-        if not names:
-            raise ConfigError("--methods: give at least one method name, e.g. --methods pointloc,vlad,icp")
-        values["methods"] = names
     if dataset is not None:
         values["dataset"] = dataset
     if quick:
@@ -77,10 +72,45 @@ def _overrides(*, methods, dataset, quick, seed, threads, device, max_frames, ma
     return values
 
 
+def _method_names(methods: Optional[str]) -> Optional[list[str]]:
+    if methods is None:
+        return None
+    names = _split_list(methods)
+    if not names:
+        raise ConfigError("--methods: give at least one method name, e.g. --methods pointloc,vlad,icp")
+    return names
+
+
+def _load_plugins(strict: bool = False):
+    from locbench.plugins import load_plugins
+
+    loaded = load_plugins(strict=strict)
+    for broken in loaded.broken:
+        typer.echo(f"warning: {broken.message}", err=True)
+    return loaded
+
+
+def _check_available(loaded, entries, *, selected: set[str]) -> None:
+    """Validate method entries (config and dependency closure). A method whose localizer a broken
+    plugin may have held fails the run only when it is selected; otherwise it is a warning."""
+    from locbench.runner import resolve_method
+
+    for entry in entries:
+        if entry.localizer_name not in loaded.registry.localizers and loaded.broken:
+            message = (f"method {entry.name!r} ({entry.localizer_name!r}) is not registered, and "
+                       + "; ".join(b.message for b in loaded.broken))
+            if entry.name in selected:
+                raise PluginError(message)
+            typer.echo(f"warning: {message}", err=True)
+            continue
+        resolve_method(entry, loaded.registry)
+
+
 @app.command()
 def run(
-    methods: Optional[str] = typer.Option(None, "--methods", "-m", help="Comma-separated method names."),
-    dataset: Optional[str] = typer.Option(None, "--dataset", "-d",
+    methods: Optional[str] = typer.Option(None, "--methods", "-m",
+                                          help="Comma-separated method names (default: the config's methods)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", show_default="synthetic-town",
                                           help="NAME (e.g. synthetic-town) or KIND:PATH (e.g. kitti:/data/kitti)."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="Run config YAML (see configs/)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Run folder (default runs/<time>-<name>)."),
@@ -91,14 +121,17 @@ def run(
     query: Optional[str] = typer.Option(None, "--query", help="Query (test) sequences, comma-separated."),
     query_every: Optional[int] = typer.Option(None, "--query-every",
                                               help="Every K-th frame of each sequence is a query."),
-    seed: Optional[int] = typer.Option(None, "--seed"),
-    threads: Optional[int] = typer.Option(None, "--threads", help="Threads for every method (default: all)."),
-    device: Optional[str] = typer.Option(None, "--device", help="auto, cpu or cuda."),
+    seed: Optional[int] = typer.Option(None, "--seed", show_default="0",
+                                       help="Seed of the dataset generator and of every fit."),
+    threads: Optional[int] = typer.Option(None, "--threads", show_default="all cores",
+                                          help="Threads for every method."),
+    device: Optional[str] = typer.Option(None, "--device", show_default="auto", help="auto, cpu or cuda."),
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="At most this many frames per query sequence."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists; keep nothing."),
+    strict_plugins: bool = typer.Option(False, "--strict-plugins", help="Fail when any plugin fails to load."),
 ) -> None:
     """Fit and run methods on a dataset; write the run folder and print the tables."""
-    from locbench.runner import load_run_config
+    from locbench.runner import load_run_config, select_methods
 
     if resume is not None:
         if out is not None and out != resume:
@@ -107,17 +140,22 @@ def run(
             raise ResultsError(f"{resume}: no config.yaml, so there is no run to resume")
         config = resume / "config.yaml"
         out = resume
-    overrides = _overrides(methods=methods, dataset=dataset, quick=quick, seed=seed, threads=threads, device=device,
+    overrides = _overrides(dataset=dataset, quick=quick, seed=seed, threads=threads, device=device,
                            max_frames=max_frames, map_=map_, val=val, query=query, query_every=query_every,
                            no_cache=no_cache)
     run_config = load_run_config(config, overrides)
+    names = _method_names(methods)
 
-    from locbench.plugins import load_plugins
     from locbench.runner import run_benchmark
 
-    loaded = load_plugins()
-    for entry in run_config.method_entries():  # unknown names fail before any data is generated
-        loaded.registry.localizer(entry.localizer_name)
+    loaded = _load_plugins(strict_plugins)
+    selected = set(names or [e.name for e in run_config.method_entries()])
+    # The config's own methods are checked, selected or not; then the selection (unknown names
+    # fail here, before any data is generated).
+    _check_available(loaded, run_config.method_entries(), selected=selected)
+    if names is not None:
+        run_config = select_methods(run_config, names)
+        _check_available(loaded, run_config.method_entries(), selected=selected)
     console = _console()
     try:
         outcome = run_benchmark(run_config, registry=loaded.registry, out_dir=out, resume=resume is not None,
@@ -127,9 +165,16 @@ def run(
         raise typer.Exit(130) from None
     _print_tables(outcome.run_dir, console)
     console.print(f"\nRun folder: {outcome.run_dir}")
-    failed = [m for m, r in outcome.results["methods"].items() if r.get("status") != "ok"]
-    if failed:
-        console.print(f"[red]failed methods: {', '.join(failed)}[/red] (tracebacks in {outcome.run_dir}/methods/)")
+    failed = {m: r for m, r in outcome.results["methods"].items() if r.get("status") != "ok"}
+    missing = [e.name for e in run_config.method_entries() if e.name not in outcome.results["methods"]]
+    if failed or missing:
+        for name, record in failed.items():
+            reason = (record.get("error") or record.get("status") or "").strip().splitlines()
+            console.print(f"[red]{name}: {record.get('status')}[/red]: {reason[-1] if reason else ''}")
+        for name in missing:
+            console.print(f"[red]{name}: no result recorded[/red]")
+        console.print(f"[red]failed methods: {', '.join([*failed, *missing])}[/red] "
+                      f"(details in {outcome.run_dir}/methods/)")
         raise typer.Exit(1)
 
 
@@ -153,9 +198,7 @@ def list_names() -> None:
     """List the registered methods and datasets."""
     from rich.table import Table
 
-    from locbench.plugins import load_plugins
-
-    registry = load_plugins().registry
+    registry = _load_plugins().registry
     console = _console()
     table = Table(title="Methods")
     for col in ("method", "plugin", "description"):
@@ -176,43 +219,42 @@ def plugins() -> None:
     """List plugins: package version, where each came from, and what it registered."""
     from rich.table import Table
 
-    from locbench.plugins import load_plugins
-
-    loaded = load_plugins()
+    loaded = _load_plugins()
     table = Table(title="Plugins")
     for col in ("plugin", "source", "package", "version", "registered", "location"):
         table.add_column(col)
     for p in loaded.plugins:
         registered = ", ".join([*p.localizers, *(f"dataset {d}" for d in p.datasets)]) or "(nothing)"
         table.add_row(p.name, p.source, p.distribution or "-", p.version or "-", registered, p.location or "-")
+    for b in loaded.broken:
+        table.add_row(b.name, "entry point", "-", "-", f"BROKEN: {b.message}", b.module)
     _console().print(table)
 
 
 @app.command()
 def train(
     method: str = typer.Argument(..., help="Method to fit, e.g. pointloc."),
-    dataset: Optional[str] = typer.Option(None, "--dataset", "-d"),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", show_default="synthetic-town",
+                                          help="NAME or KIND:PATH, as for `run`."),
     config: Optional[Path] = typer.Option(None, "--config", "-c",
                                           help="Method config YAML (e.g. configs/pointloc/paper.yaml)."),
-    quick: bool = typer.Option(False, "--quick"),
-    map_: Optional[str] = typer.Option(None, "--map"),
-    val: Optional[str] = typer.Option(None, "--val"),
-    seed: Optional[int] = typer.Option(None, "--seed"),
-    threads: Optional[int] = typer.Option(None, "--threads"),
-    device: Optional[str] = typer.Option(None, "--device"),
-    no_cache: bool = typer.Option(False, "--no-cache"),
+    quick: bool = typer.Option(False, "--quick", help="Use the quick size of simulated worlds."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Map (training) sequences, comma-separated."),
+    val: Optional[str] = typer.Option(None, "--val", help="Validation sequences, comma-separated."),
+    seed: Optional[int] = typer.Option(None, "--seed", show_default="0", help="Seed of the dataset and the fit."),
+    threads: Optional[int] = typer.Option(None, "--threads", show_default="all cores", help="Threads of the fit."),
+    device: Optional[str] = typer.Option(None, "--device", show_default="auto", help="auto, cpu or cuda."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists."),
 ) -> None:
     """Fit one method on a dataset's map split (through the fit cache that `run` uses)."""
-    from locbench.runner import MethodEntry, RunConfig, fit_only
     from locbench.config import build_config
+    from locbench.runner import MethodEntry, RunConfig, fit_only
 
-    overrides = _overrides(methods=None, dataset=dataset, quick=quick, seed=seed, threads=threads, device=device,
+    overrides = _overrides(dataset=dataset, quick=quick, seed=seed, threads=threads, device=device,
                            max_frames=None, map_=map_, val=val, query=None, query_every=None, no_cache=no_cache)
     entry = MethodEntry(name=method, config_file=str(config) if config else None)
     run_config = build_config(RunConfig, {**overrides, "methods": [entry.model_dump()]}, where="train options")
-    from locbench.plugins import get_registry
-
-    outcome = fit_only(run_config, method, registry=get_registry())
+    outcome = fit_only(run_config, method, registry=_load_plugins().registry)
     console = _console()
     what = "loaded from the fit cache" if outcome.cached else f"fitted in {outcome.fit_seconds:.1f} s"
     console.print(f"{method}: {what}; storage {outcome.localizer.storage_bytes():,} bytes; "

@@ -62,7 +62,16 @@ class InvalidInputError(LocalizerError):
 
 
 class FrameTimeoutError(LocalizerError):
-    """A localizer exceeded the per-frame time limit."""
+    """A localizer exceeded the per-frame time limit (localize() or a warm-up call)."""
+
+
+class FitTimeoutError(LocalizerError):
+    """fit() exceeded the run's fit_timeout_s."""
+
+
+class MethodAbortedError(LocbenchError):
+    """A method ended its own run: called sys.exit() (or raised SystemExit) inside fit, reset or
+    localize, or its isolated process exited before finishing."""
 
 
 class ResultsError(LocbenchError):

@@ -27,8 +27,10 @@ def locbench_register_localizers(registry: Registry) -> None:
 
     Call ``registry.add_localizer(name, factory, config_model, description=...)`` once per method.
     ``factory(config)`` takes a validated instance of ``config_model`` (a
-    ``locbench.config.StrictModel``) and returns a ``locbench.protocols.Localizer``. Names are
-    global: registering a name that another plugin registered is a ``PluginError``.
+    ``locbench.config.StrictModel``) and returns a ``locbench.protocols.Localizer``; a composite
+    method declares ``dependencies=`` and its factory receives the built sub-localizers as
+    keywords. Names are global: registering a name that another plugin registered is a
+    ``PluginError``.
 
     :param registry: the ``locbench.registry.Registry`` being filled.
     Added in locbench 0.1.
@@ -40,7 +42,7 @@ def locbench_register_datasets(registry: Registry) -> None:
     """Register dataset factories.
 
     Call ``registry.add_dataset(name, factory, description=..., takes_path=...)``.
-    ``factory(options)`` takes ``locbench.datasets.DatasetOptions`` and returns a
+    ``factory(options)`` takes ``locbench.registry.DatasetOptions`` and returns a
     ``locbench.types.Dataset``. With ``takes_path=True`` the dataset is selected as ``NAME:PATH``
     on the command line (a loader); otherwise as ``NAME`` (a built-in or simulated world).
 

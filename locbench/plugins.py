@@ -50,10 +50,33 @@ class PluginInfo:
 
 
 @dataclass
+class BrokenPlugin:
+    """A third-party plugin that failed to load or to register; the others still load."""
+
+    name: str
+    module: str
+    message: str
+
+
+@dataclass
 class LoadedPlugins:
     registry: Registry
     plugins: list[PluginInfo]
     manager: pluggy.PluginManager
+    broken: list[BrokenPlugin] = field(default_factory=list)
+
+
+def _hook_hint(plugin: object) -> str:
+    """' (did you mean locbench_register_localizers?)' for a misspelt hook implementation."""
+    import difflib
+
+    names = [n for n in dir(plugin) if n.startswith("locbench")]
+    for name in names:
+        if name not in HOOKS:
+            close = difflib.get_close_matches(name, HOOKS, n=1)
+            if close:
+                return f" ({name!r}: did you mean {close[0]!r}?)"
+    return ""
 
 
 def _env_flag(name: str) -> bool:
@@ -73,13 +96,24 @@ def _module_location(module: object) -> str | None:
     return getattr(module, "__file__", None)
 
 
-def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str, object]] = ()) -> LoadedPlugins:
-    """Build a registry from the built-ins, entry points (unless disabled) and `extra_plugins`."""
+def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str, object]] = (),
+                 strict: bool = False) -> LoadedPlugins:
+    """Build a registry from the built-ins, entry points (unless disabled) and `extra_plugins`.
+
+    A third-party plugin (entry point) that fails to import, implements an unknown hook or raises
+    in a hook is listed in `broken` with its error, and the rest load; with strict=True it raises
+    PluginError. A broken built-in always raises."""
     import locbench
 
     pm = pluggy.PluginManager(hookspecs.PROJECT)
     pm.add_hookspecs(hookspecs)
     infos: dict[str, PluginInfo] = {}
+    broken: list[BrokenPlugin] = []
+
+    def fail(name: str, module: str, message: str) -> None:
+        if strict:
+            raise PluginError(message)
+        broken.append(BrokenPlugin(name, module, message))
 
     for name, module_path in BUILTIN_PLUGINS:
         try:
@@ -106,9 +140,18 @@ def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str,
             try:
                 plugin = ep.load()
             except Exception as exc:  # a broken third-party plugin is named, not a traceback
-                raise PluginError(f"plugin {ep.name!r} (entry point {ep.value}) failed to load: "
-                                  f"{type(exc).__name__}: {exc}") from exc
-            pm.register(plugin, name=ep.name)
+                fail(ep.name, ep.value, f"plugin {ep.name!r} (entry point {ep.value}) failed to load: "
+                     f"{type(exc).__name__}: {exc}")
+                continue
+            try:
+                pm.register(plugin, name=ep.name)
+                pm.check_pending()
+            except (ValueError, pluggy.PluginValidationError) as exc:
+                if pm.is_registered(plugin):
+                    pm.unregister(plugin)
+                fail(ep.name, ep.value, f"plugin {ep.name!r} (entry point {ep.value}) implements an unknown "
+                     f"hook{_hook_hint(plugin)}: {exc}")
+                continue
             dist = ep.dist.metadata["Name"] if ep.dist is not None else None
             infos[ep.name] = PluginInfo(ep.name, "entry point", ep.value, dist,
                                         _distribution_version(dist), _module_location(plugin))
@@ -124,18 +167,26 @@ def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str,
         raise PluginError(f"plugin {exc.plugin!r} implements an unknown hook: {exc}") from exc
 
     registry = Registry()
+    third_party = {n for n, info in infos.items() if info.source == "entry point"}
+    failed: set[str] = set()
     for hook_name in HOOKS:
         caller = getattr(pm.hook, hook_name)
         # Call each plugin's implementation alone, so the registry knows who registered what.
         for impl in caller.get_hookimpls():  # in registration order: built-ins first
+            if impl.plugin_name in failed:
+                continue
             registry.current_plugin = impl.plugin_name
+            before = (dict(registry.localizers), dict(registry.datasets))
             try:
                 impl.function(**{arg: registry for arg in impl.argnames if arg == "registry"})
-            except PluginError:
-                raise
             except Exception as exc:
-                raise PluginError(f"plugin {impl.plugin_name!r} failed in {hook_name}: "
-                                  f"{type(exc).__name__}: {exc}") from exc
+                message = str(exc) if isinstance(exc, PluginError) else (
+                    f"plugin {impl.plugin_name!r} failed in {hook_name}: {type(exc).__name__}: {exc}")
+                if impl.plugin_name not in third_party:
+                    raise PluginError(message) from exc
+                registry.localizers, registry.datasets = before  # nothing half-registered stays
+                failed.add(impl.plugin_name)
+                fail(impl.plugin_name, infos[impl.plugin_name].module, message)
     registry.current_plugin = "(direct)"
 
     for spec in registry.localizers.values():
@@ -144,7 +195,7 @@ def load_plugins(*, autoload: bool | None = None, extra_plugins: list[tuple[str,
     for spec in registry.datasets.values():
         if spec.plugin in infos:
             infos[spec.plugin].datasets.append(spec.name)
-    return LoadedPlugins(registry, list(infos.values()), pm)
+    return LoadedPlugins(registry, [i for n, i in infos.items() if n not in failed], pm, broken)
 
 
 _cached: LoadedPlugins | None = None

@@ -15,12 +15,9 @@ import abc
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
-from locbench.types import Dataset, PointCloud, Pose, Sequence
-
-if TYPE_CHECKING:
-    from locbench.registry import Registry
+from locbench.types import PointCloud, Pose, Sequence
 
 
 @dataclass(frozen=True)
@@ -35,27 +32,42 @@ class Candidate:
     map_index: int
 
 
+# Dataset metadata a fit may read: nothing that names a file, a folder or the query split.
+FIT_METADATA_KEYS = ("name", "environment", "sensor", "recall_radius_m", "positive_radius_m",
+                     "negative_radius_m", "frame_rate_hz")
+
+
 @dataclass
 class FitContext:
     """What a localizer may use while fitting, besides the map sequences.
 
     work_dir is private scratch space for this fit (checkpoints, logs); it is kept with the cache.
-    validation holds the validation split (model selection; never the query split).
+    validation holds the validation split (model selection; never the query split). metadata holds
+    the dataset facts of FIT_METADATA_KEYS that the dataset declares (environment 'outdoor' or
+    'indoor', sensor, recall_radius_m, frame_rate_hz, ...); it never names files or the query split,
+    and nothing reachable from a FitContext leads to query poses, scans or paths.
     """
 
     work_dir: Path
     seed: int = 0
     validation: list[Sequence] = field(default_factory=list)
-    dataset: Dataset | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
     device: str = "auto"
     threads: int | None = None
     progress: bool = True
-    registry: Registry | None = None
     logger: logging.Logger = field(default_factory=lambda: logging.getLogger("locbench"))
 
     @property
     def environment(self) -> str:
-        return self.dataset.environment if self.dataset is not None else "outdoor"
+        """'outdoor' or 'indoor': the dataset's, else 'outdoor' (see `environment_for`)."""
+        return str(self.metadata.get("environment") or "outdoor")
+
+    def environment_for(self, map_sequences: list[Sequence]) -> str:
+        """The dataset's environment; without dataset metadata (a hand-built context), the first
+        map sequence's."""
+        if self.metadata.get("environment"):
+            return str(self.metadata["environment"])
+        return map_sequences[0].environment if map_sequences else "outdoor"
 
 
 class Localizer(abc.ABC):
@@ -78,7 +90,9 @@ class Localizer(abc.ABC):
         """Build the method's state (model, database, map) from the map sequences."""
 
     def reset(self, sequence: Sequence) -> None:  # noqa: B027 - optional hook
-        """Called before the first frame of each query sequence. Ground truth is not to be used."""
+        """Called before the first frame of each query sequence. The sequence is a sealed view:
+        name, length, timestamps and environment; no poses, no file paths, no scans (scans come
+        one at a time through localize())."""
 
     @abc.abstractmethod
     def localize(self, cloud: PointCloud) -> Pose:

@@ -1,4 +1,11 @@
-"""The registry that plugins fill: method and dataset names -> factories and config models."""
+"""The registry that plugins fill: method and dataset names -> factories and config models.
+
+A composite method (icp seeded by Scan Context, kiss fixed by icp) declares what it is built
+from with `dependencies`: a function of its validated config returning {factory keyword:
+Dependency(method, config overrides)}. The registry builds those sub-localizers and hands them to
+the factory, so no plugin reaches for a process-global registry, and the fit cache can key a fit
+by the code and config of the whole closure (`Registry.closure`).
+"""
 
 from __future__ import annotations
 
@@ -27,6 +34,28 @@ class DatasetOptions:
 
 
 @dataclass(frozen=True)
+class Dependency:
+    """A sub-localizer a composite method is built from: a registered method name and the
+    overrides of its config (validated against that method's model, defaults filled in)."""
+
+    method: str
+    config: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ClosureNode:
+    """One localizer of a method's dependency closure: where it sits (`path`, e.g.
+    'icp/guess_provider'), its spec and its validated config."""
+
+    path: str
+    spec: LocalizerSpec
+    config: StrictModel
+
+
+MAX_DEPENDENCY_DEPTH = 8
+
+
+@dataclass(frozen=True)
 class LocalizerSpec:
     name: str
     factory: Callable[[Any], Localizer]
@@ -36,14 +65,11 @@ class LocalizerSpec:
     sequential: bool | None = None  # None: ask the class
     code_packages: tuple[str, ...] = ()  # extra packages whose source keys the fit cache
     test_config: dict[str, Any] | None = None  # smallest config for locbench.testing (fast fit)
+    dependencies: Callable[[Any], dict[str, Dependency]] | None = None  # composite methods
 
     def make_config(self, values: dict[str, Any] | None = None, *, where: str | None = None) -> StrictModel:
         return build_config(self.config_model, values, where=where or f"config of method {self.name!r}")
 
-    def create(self, config: StrictModel | dict[str, Any] | None = None) -> Localizer:
-        if not isinstance(config, StrictModel):
-            config = self.make_config(config)
-        return self.factory(config)
 
 
 @dataclass(frozen=True)
@@ -67,11 +93,19 @@ class Registry:
     def add_localizer(self, name: str, factory: Callable[[Any], Localizer],
                       config_model: type[StrictModel], *, description: str = "",
                       sequential: bool | None = None, code_packages: tuple[str, ...] = (),
-                      test_config: dict[str, Any] | None = None) -> None:
+                      test_config: dict[str, Any] | None = None,
+                      dependencies: Callable[[Any], dict[str, Dependency]] | None = None) -> None:
+        """Register a method. `dependencies(config)` names the sub-localizers a composite method
+        is built from; they are created by the registry and passed to `factory(config, **deps)`."""
         self._check_name(name, self.localizers, "method")
         if not (isinstance(config_model, type) and issubclass(config_model, StrictModel)):
             raise PluginError(f"plugin {self.current_plugin!r}: config model of {name!r} must be a "
                               "locbench.config.StrictModel subclass")
+        required = [f for f, info in config_model.model_fields.items() if info.is_required()]
+        if required:
+            raise PluginError(f"plugin {self.current_plugin!r}: config model {config_model.__name__} of "
+                              f"{name!r} has fields without a default ({', '.join(required)}); every "
+                              "field needs one, so `--methods NAME` works alone")
         if test_config is not None:
             try:
                 build_config(config_model, test_config, where=f"test_config of method {name!r}")
@@ -79,7 +113,8 @@ class Registry:
                 raise PluginError(f"plugin {self.current_plugin!r}: {exc}") from None
         self.localizers[name] = LocalizerSpec(name, factory, config_model, description,
                                               self.current_plugin, sequential, tuple(code_packages),
-                                              dict(test_config) if test_config is not None else None)
+                                              dict(test_config) if test_config is not None else None,
+                                              dependencies)
 
     def add_dataset(self, name: str, factory: Callable[[DatasetOptions], Dataset], *,
                     description: str = "", takes_path: bool = False) -> None:
@@ -98,6 +133,50 @@ class Registry:
             return self.localizers[name]
         except KeyError:
             raise UnknownNameError("method", name, list(self.localizers)) from None
+
+    def closure(self, spec: LocalizerSpec | str, config: StrictModel | dict[str, Any] | None = None,
+                *, _path: str | None = None, _depth: int = 0) -> list[ClosureNode]:
+        """The method and every localizer it is built from, depth first (the method itself first),
+        each with its validated config. Raises PluginError on unknown names, bad configs or
+        cycles."""
+        spec = self.localizer(spec) if isinstance(spec, str) else spec
+        if not isinstance(config, StrictModel):
+            config = spec.make_config(config)
+        path = _path or spec.name
+        if _depth > MAX_DEPENDENCY_DEPTH:
+            raise PluginError(f"method dependencies nest deeper than {MAX_DEPENDENCY_DEPTH} ({path}): a cycle?")
+        nodes = [ClosureNode(path, spec, config)]
+        for keyword, dep in self._dependencies(spec, config).items():
+            try:
+                sub_spec = self.localizer(dep.method)
+            except UnknownNameError as exc:
+                raise PluginError(f"method {path!r} is built from {dep.method!r} ({keyword}), which is not "
+                                  f"registered: {exc}") from None
+            sub_config = sub_spec.make_config(dict(dep.config), where=f"config of {path}/{keyword} "
+                                                                      f"({dep.method!r})")
+            nodes += self.closure(sub_spec, sub_config, _path=f"{path}/{keyword}", _depth=_depth + 1)
+        return nodes
+
+    def create(self, spec: LocalizerSpec | str, config: StrictModel | dict[str, Any] | None = None) -> Localizer:
+        """A fresh, unfitted localizer, its dependencies built first and handed to its factory."""
+        spec = self.localizer(spec) if isinstance(spec, str) else spec
+        if not isinstance(config, StrictModel):
+            config = spec.make_config(config)
+        self.closure(spec, config)  # unknown names, bad configs and cycles fail before anything is built
+        kwargs = {}
+        for keyword, dep in self._dependencies(spec, config).items():
+            sub_spec = self.localizer(dep.method)
+            kwargs[keyword] = self.create(sub_spec, sub_spec.make_config(dict(dep.config)))
+        return spec.factory(config, **kwargs)
+
+    @staticmethod
+    def _dependencies(spec: LocalizerSpec, config: StrictModel) -> dict[str, Dependency]:
+        if spec.dependencies is None:
+            return {}
+        deps = spec.dependencies(config)
+        if not isinstance(deps, dict) or not all(isinstance(d, Dependency) for d in deps.values()):
+            raise PluginError(f"method {spec.name!r}: dependencies() must return {{keyword: Dependency}}")
+        return deps
 
     def dataset(self, name: str) -> DatasetSpec:
         try:

@@ -22,6 +22,7 @@ Only numpy is needed at import time; pytest is imported only when a test class s
 from __future__ import annotations
 
 import functools
+import logging
 import numbers
 import random
 import sys
@@ -36,7 +37,7 @@ import numpy as np
 
 from locbench.datasets.common import euler_to_rotation
 from locbench.errors import LocalizerError, LocbenchError
-from locbench.protocols import Candidate, FitContext, Localizer
+from locbench.protocols import Candidate, Localizer
 from locbench.types import Dataset, PointCloud, Pose, Sequence, Splits, pose_problem
 
 CHECKS: tuple[str, ...] = (
@@ -48,6 +49,7 @@ CHECKS: tuple[str, ...] = (
     "storage_bytes",   # an int, at least the bytes of the saved state (and not absurdly more)
     "single_shot",     # a method with sequential=False answers a frame the same whatever came before
     "bad_input",       # empty, NaN/inf, wrong shape, wrong dtype clouds -> a LocbenchError subclass
+    "sealed_ground_truth",  # nothing handed to fit/reset/localize leads to query poses, scans or paths
 )
 
 DEFAULT_TOLERANCE_M = 1e-4     # translation difference accepted between "identical" answers
@@ -149,10 +151,87 @@ def tiny_dataset(seed: int = 0, *, map_frames: int = 16, query_frames: int = 8,
                              "negative_radius_m": 4.0, "seed": seed})
 
 
-def without_ground_truth(sequence: Sequence) -> Sequence:
-    """The same frames with poses removed: what reset() and localize() may see."""
-    return Sequence(sequence.name, None, sequence.timestamps, sequence.load_points,
-                    dict(sequence.metadata), sequence.sources, sequence.indices)
+# ---------------------------------------------------------------------------------------------
+# Sealed ground truth: what can be reached from the objects handed to a method
+# ---------------------------------------------------------------------------------------------
+MAX_REACHABLE_OBJECTS = 200_000
+
+
+def _referents(obj: Any) -> list[tuple[str, Any]]:
+    """(label, object) pairs one step from obj through data a method can read: attributes,
+    containers, closures and defaults of functions, bound methods' self. Not through modules,
+    classes or function globals (those reach the whole process, which in-process code can
+    always do on purpose; the platform must not hand it over)."""
+    import types
+
+    if isinstance(obj, (types.ModuleType, type)):
+        return []
+    if isinstance(obj, dict):
+        return [(f"[{k!r}]", v) for k, v in obj.items()] + [(f"<key {k!r}>", k) for k in obj]
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return [(f"[{i}]", v) for i, v in enumerate(obj)]
+    if isinstance(obj, types.MethodType):
+        return [(".__self__", obj.__self__), (".__func__", obj.__func__)]
+    if isinstance(obj, functools.partial):
+        return [(".func", obj.func), (".args", obj.args), (".keywords", obj.keywords)]
+    if isinstance(obj, types.FunctionType):
+        out = [(f".<closure {n}>", c.cell_contents) for n, c in zip(obj.__code__.co_freevars, obj.__closure__ or ())
+               if _cell_filled(c)]
+        return out + [(".__defaults__", obj.__defaults__), (".__kwdefaults__", obj.__kwdefaults__)]
+    if isinstance(obj, np.ndarray):
+        return [(".base", obj.base)] if obj.base is not None else []
+    out = []
+    if hasattr(obj, "__dict__") and isinstance(vars(obj), dict):
+        out += [(f".{k}", v) for k, v in vars(obj).items()]
+    for slot in getattr(type(obj), "__slots__", ()) or ():
+        if isinstance(slot, str) and hasattr(obj, slot):
+            out.append((f".{slot}", getattr(obj, slot)))
+    return out
+
+
+def _cell_filled(cell: Any) -> bool:
+    try:
+        cell.cell_contents
+    except ValueError:
+        return False
+    return True
+
+
+def ground_truth_leaks(roots: dict[str, Any], query: list[Sequence]) -> list[str]:
+    """Paths from `roots` (label -> object handed to a method) to the query split's ground truth:
+    a query pose (as any float array holding it), a query scan file path, or a query Sequence or
+    Dataset object. Empty when nothing leaks."""
+    poses = np.concatenate([q.frame_poses.reshape(-1, 16) for q in query if q.poses is not None] or
+                           [np.zeros((0, 16))])
+    sources = {s for q in query for s in (q.sources or []) if s}
+    query_ids = {id(q) for q in query}
+    leaks: list[str] = []
+    seen: set[int] = set()
+    todo: list[tuple[str, Any]] = list(roots.items())
+    while todo and len(seen) < MAX_REACHABLE_OBJECTS and len(leaks) < 5:
+        path, obj = todo.pop()
+        if obj is None or isinstance(obj, (bool, int, float, complex, bytes)) or id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, str):
+            if obj in sources or any(obj.endswith(s) or s.endswith(obj) and len(obj) > 8 for s in sources):
+                leaks.append(f"{path} is the query scan path {obj!r}")
+            continue
+        if id(obj) in query_ids or isinstance(obj, Dataset):
+            leaks.append(f"{path} is the {'query sequence' if id(obj) in query_ids else 'whole dataset'} "
+                         f"({type(obj).__name__}, with its ground truth)")
+            continue
+        if isinstance(obj, np.ndarray):
+            if len(poses) and obj.dtype.kind == "f" and obj.size >= 16 and obj.size % 16 == 0:
+                flat = obj.reshape(-1, 16).astype(np.float64, copy=False)
+                hit = np.isclose(flat[:, None, :], poses[None, :, :], atol=1e-9).all(axis=2).any()
+                if hit:
+                    leaks.append(f"{path} (array {obj.shape}) holds query ground-truth poses")
+                    continue
+        if isinstance(obj, logging.Logger):
+            continue
+        todo.extend((path + label, child) for label, child in _referents(obj))
+    return leaks
 
 
 # ---------------------------------------------------------------------------------------------
@@ -316,6 +395,7 @@ class LocalizerContract:
         self._dirs = 0
         self._reference: tuple[Localizer, dict[str, list[_Answer]], Path] | None = None
         self._reference_error: str | None = None
+        self._handed: dict[str, Any] = {}
 
     # -- plumbing ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -335,7 +415,14 @@ class LocalizerContract:
 
     @property
     def query_sequences(self) -> list[Sequence]:
-        return [without_ground_truth(s) for s in self.dataset.split("query")]
+        """The query split as the kit reads it (with ground truth): localize() gets its frames'
+        clouds, reset() the sealed `query_view` of it, as in the runner."""
+        return self.dataset.split("query")
+
+    def _hand(self, label: str, obj: Any) -> None:
+        """Remember (a few of) the objects handed to the method, for `sealed_ground_truth`."""
+        if len(self._handed) < 64:
+            self._handed.setdefault(label, obj)
 
     def _make(self, stage: str) -> Localizer:
         try:
@@ -362,18 +449,23 @@ class LocalizerContract:
             torch.manual_seed(value)
 
     def _fit(self, stage: str, rng_scramble: int) -> Localizer:
+        from locbench.runner.fitting import build_fit_context
+
         localizer = self._make(stage)
-        context = FitContext(work_dir=self._new_dir("fit"), seed=self.seed,
-                             validation=self.dataset.split("validation"), dataset=self.dataset,
-                             device=self.device, threads=self.threads, progress=False)
+        context = build_fit_context(self.dataset, self._new_dir("fit"), seed=self.seed, device=self.device,
+                                    threads=self.threads, progress=False)
+        maps = self.dataset.split("map")
+        self._hand("fit(context)", context)
+        self._hand("fit(map_sequences)", maps)
         self._scramble_global_rngs(rng_scramble)
         try:
-            localizer.fit(self.dataset.split("map"), context)
+            localizer.fit(maps, context)
         except Exception as exc:
             raise _CheckFailed(f"{stage}: fit() raised {_describe(exc)}") from exc
         return localizer
 
     def _localize(self, localizer: Localizer, cloud: PointCloud, where: str) -> _Answer:
+        self._hand("localize(cloud)", cloud)
         try:
             pose = localizer.localize(cloud)
         except LocalizerError as exc:
@@ -393,8 +485,12 @@ class LocalizerContract:
         return _Answer(np.array(pose.matrix, dtype=np.float64), None, candidates, diagnostics)
 
     def _reset(self, localizer: Localizer, sequence: Sequence, stage: str) -> None:
+        from locbench.runner.frames import query_view
+
+        view = query_view(sequence)
+        self._hand("reset(sequence)", view)
         try:
-            localizer.reset(sequence)
+            localizer.reset(view)
         except Exception as exc:
             hint = " (reset() is handed the sequence without ground truth)" if isinstance(
                 exc, (TypeError, AttributeError, LocbenchError)) else ""
@@ -465,7 +561,26 @@ class LocalizerContract:
             first = next(a.error for lst in answers.values() for a in lst)
             raise _CheckFailed(f"localize() raised LocalizerError on all {total} query frames of the "
                                f"tiny dataset (first: {first}); nothing else can be checked")
-        return f"{answered} of {total} query frames answered"
+        return f"{answered} of {total} query frames answered; " + self.accuracy_note(answers)
+
+    def accuracy_note(self, answers: dict[str, list[_Answer]]) -> str:
+        """Median error and recall on the tiny dataset: information, not a pass mark, so that a
+        method that keeps the contract but answers nonsense is seen."""
+        from locbench.metrics import rotation_errors_deg, translation_errors
+
+        t_err, r_err, total = [], [], 0
+        for seq in self.query_sequences:
+            gt = seq.frame_poses
+            for i, answer in enumerate(answers.get(seq.name, [])):
+                total += 1
+                if answer.matrix is not None and not pose_problem(answer.matrix):
+                    t_err.append(float(translation_errors(answer.matrix, gt[i])[0]))
+                    r_err.append(float(rotation_errors_deg(answer.matrix, gt[i])[0]))
+        if not t_err:
+            return "no valid answer to score"
+        within = sum(t <= 1.0 and r <= 10.0 for t, r in zip(t_err, r_err))
+        return (f"median error {np.median(t_err):.3f} m / {np.median(r_err):.2f} deg, "
+                f"{within / max(total, 1):.0%} within 1 m & 10 deg (informational: tiny dataset)")
 
     def check_valid_pose(self) -> str:
         _, answers, _ = self._ensure_reference()
@@ -600,6 +715,16 @@ class LocalizerContract:
                               f"after refusing a {description}, the answer to a valid frame changed")
         return f"{len(_bad_clouds(good))} bad clouds refused"
 
+    def check_sealed_ground_truth(self) -> str:
+        self._ensure_reference()
+        if self.dataset.split("query") and all(q.poses is None for q in self.dataset.split("query")):
+            raise CheckNotApplicable("the dataset's query split has no ground truth to leak")
+        leaks = ground_truth_leaks(self._handed, self.dataset.split("query"))
+        if leaks:
+            raise _CheckFailed("query ground truth is reachable from what the method was handed: "
+                               + "; ".join(leaks))
+        return f"{len(self._handed)} handed objects walked; no path to query poses, scans or paths"
+
     # -- running ----------------------------------------------------------------------------
     def run(self, check: str) -> CheckResult:
         if check not in CHECKS:
@@ -653,7 +778,7 @@ def contract_for_registered(name: str, registry: Any = None, *,
     values = merge(dict(spec.test_config or {}), overrides or {})
     config = spec.make_config(values, where=f"test config of method {name!r}")
     options.setdefault("sequential", spec.sequential)
-    return LocalizerContract(lambda: spec.factory(config.model_copy(deep=True)), name=name, **options)
+    return LocalizerContract(lambda: registry.create(spec, config.model_copy(deep=True)), name=name, **options)
 
 
 def check_registered(name: str, registry: Any = None, *, overrides: dict[str, Any] | None = None,
@@ -719,6 +844,9 @@ class LocalizerContractTests:
 
     def test_bad_input(self) -> None:
         self._check("bad_input")
+
+    def test_sealed_ground_truth(self) -> None:
+        self._check("sealed_ground_truth")
 
 
 # ---------------------------------------------------------------------------------------------

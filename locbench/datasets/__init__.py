@@ -1,8 +1,5 @@
-"""Dataset loaders (kitti, oxford, vreloc, nclt, folder), simulated worlds, splits, preprocessing.
+"""Dataset loaders (kitti, oxford, vreloc, nclt, folder), splits, preprocessing.
 
 Importing this package is cheap (numpy only); loaders import what they need when called.
+A dataset factory's options are `locbench.registry.DatasetOptions`.
 """
-
-from locbench.registry import DatasetOptions
-
-__all__ = ["DatasetOptions"]

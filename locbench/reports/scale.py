@@ -43,8 +43,8 @@ from typing import Any, Callable
 import numpy as np
 
 from locbench.errors import ConfigError, LocalizerError
-from locbench.protocols import FitContext
 from locbench.registry import Registry
+from locbench.runner.fitting import build_fit_context
 from locbench.types import Dataset, PointCloud, Sequence
 
 SCALE_VERSION = 1
@@ -224,13 +224,12 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
             for size in sizes:
                 point: dict[str, Any] = {"map_frames": size}
                 try:
-                    localizer = spec.create(configs[name].model_copy(deep=True))
+                    localizer = registry.create(spec, configs[name].model_copy(deep=True))
                     entry["sequential"] = bool(getattr(localizer, "sequential", False))
                     fit_dir = root / name / str(size)
                     fit_dir.mkdir(parents=True, exist_ok=True)
-                    context = FitContext(work_dir=fit_dir, seed=options.seed, validation=dataset.split("validation"),
-                                         dataset=dataset, threads=options.threads, progress=False,
-                                         registry=registry)
+                    context = build_fit_context(dataset, fit_dir, seed=options.seed, threads=options.threads,
+                                                progress=False)
                     start = time.perf_counter()
                     localizer.fit(maps[size], context)
                     point["fit_seconds"] = time.perf_counter() - start

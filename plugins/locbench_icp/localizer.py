@@ -2,7 +2,8 @@
 
 Poses are T_world_sensor (4x4 float64) in the map's world frame; points are in the sensor frame,
 metres. ICP needs an initial guess: single-shot takes candidate poses from a retrieval localizer
-(Scan Context by default, built through the registry and fitted on the same map sequences), refines
+(Scan Context by default, built by the registry as a declared dependency and fitted on the same
+map sequences), refines
 each and keeps the best by fitness (inlier ratio); tracking starts from the previous estimate moved
 by the last inter-frame motion and falls back to the single-shot path when its fitness drops.
 """
@@ -45,23 +46,20 @@ def _candidates_of(provider: Any, cloud: PointCloud, k: int) -> list[Candidate]:
     return ranked or [Candidate(pose, 0.0, -1)]
 
 
-def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
-    """The dataset's environment; without a dataset in the context, the first map sequence's."""
-    if context.dataset is not None:
-        return context.environment
-    return map_sequences[0].environment if map_sequences else "outdoor"
-
-
 class IcpLocalizer(Localizer):
     """Single-shot scan-to-map ICP (small_gicp VGICP/GICP) seeded by retrieval candidates."""
 
     sequential = False
     trains = False
 
-    def __init__(self, config: IcpConfig, guess_provider: Any | None = None):
+    def __init__(self, config: IcpConfig, guess_provider: Any):
+        """guess_provider: a retrieval Localizer (fitted, saved and loaded with this one) or any
+        object with `candidates(cloud, k)` (used as is)."""
         super().__init__(config)
+        if guess_provider is None:
+            raise LocalizerError("icp needs a guess provider: create it with Registry.create('icp'), "
+                                 "which builds its retrieval method, or pass one")
         self._provider = guess_provider
-        self._provider_injected = guess_provider is not None
         self._map_points: np.ndarray | None = None
         self._params: dict[str, float] = {}
         self._registrar: MapRegistrar | None = None
@@ -70,25 +68,17 @@ class IcpLocalizer(Localizer):
     # -- fitting ------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
         cfg = self.config
-        self._params = cfg.resolved(_environment(map_sequences, context))
+        self._params = cfg.resolved(context.environment_for(map_sequences))
         self._map_points = build_point_map(
             map_sequences, voxel_m=self._params["map_voxel_m"], max_range_m=self._params["max_range_m"],
             frame_stride=cfg.map_frame_stride, downsample=voxel_downsample)
         context.logger.info("icp: map of %d points (%.1f MB) at %.2f m voxels",
                             len(self._map_points), self._map_points.nbytes / 1e6, self._params["map_voxel_m"])
         self._build_registrar()
-        if self._provider is None:
-            self._provider = self._make_retrieval(context.registry)
         if isinstance(self._provider, Localizer):
             sub_dir = Path(context.work_dir) / RETRIEVAL_DIR
             sub_dir.mkdir(parents=True, exist_ok=True)
             self._provider.fit(map_sequences, dataclasses.replace(context, work_dir=sub_dir))
-
-    def _make_retrieval(self, registry: Any | None) -> Localizer:
-        if registry is None:
-            from locbench.plugins import get_registry
-            registry = get_registry()
-        return registry.localizer(self.config.retrieval_method).create(dict(self.config.retrieval_config))
 
     def _stages(self, stage_configs: list[StageConfig]) -> list[Stage]:
         voxel = self._params["scan_voxel_m"]
@@ -138,8 +128,6 @@ class IcpLocalizer(Localizer):
             raise LocalizerError(f"{directory}: icp state version {state.get('version')} != {STATE_VERSION}")
         self._params = {k: float(v) for k, v in state["params"].items()}
         self._build_registrar()
-        if not self._provider_injected:
-            self._provider = self._make_retrieval(None)
         if state.get("retrieval_saved") and isinstance(self._provider, Localizer):
             self._provider.load(directory / RETRIEVAL_DIR)
 
@@ -167,8 +155,6 @@ class IcpLocalizer(Localizer):
     def _global(self, cloud: PointCloud, source) -> Alignment:
         """Refine each retrieval candidate; keep the highest inlier ratio (then lowest RMSE)."""
         cfg = self.config
-        if self._provider is None:
-            raise LocalizerError("icp: no retrieval localizer to propose initial guesses")
         candidates = _candidates_of(self._provider, cloud, cfg.num_candidates)
         if not candidates:
             raise LocalizerError("icp: the retrieval localizer proposed no candidate pose")
@@ -219,7 +205,7 @@ class IcpTrackingLocalizer(IcpLocalizer):
 
     sequential = True
 
-    def __init__(self, config: IcpTrackingConfig, guess_provider: Any | None = None):
+    def __init__(self, config: IcpTrackingConfig, guess_provider: Any):
         super().__init__(config, guess_provider)
         self._previous: np.ndarray | None = None
         self._velocity = np.eye(4)  # T_prev^-1 @ T_current of the last frame pair

@@ -51,23 +51,19 @@ def _orthonormalised(matrix: np.ndarray) -> np.ndarray:
     return m
 
 
-def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
-    """The dataset's environment; without a dataset in the context, the first map sequence's."""
-    if context.dataset is not None:
-        return context.environment
-    return map_sequences[0].environment if map_sequences else "outdoor"
-
-
 class KissLocalizer(Localizer):
     """KISS-ICP + GTSAM; `config.fixes=False` is the odometry-only mode (one anchoring fix)."""
 
     sequential = True
     trains = False
 
-    def __init__(self, config: KissConfig, global_localizer: Localizer | None = None):
+    def __init__(self, config: KissConfig, global_localizer: Localizer):
+        """global_localizer: the fix provider (built by the registry from `global_method`)."""
         super().__init__(config)
+        if global_localizer is None:
+            raise LocalizerError("kiss needs a global localizer: create it with Registry.create('kiss'), "
+                                 "which builds `global_method`, or pass one")
         self._global = global_localizer
-        self._global_injected = global_localizer is not None
         self._params: dict[str, float] | None = None
         self._odometry = None
         self._graph = None
@@ -76,18 +72,10 @@ class KissLocalizer(Localizer):
 
     # -- fitting and state --------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
-        self._params = self.config.resolved(_environment(map_sequences, context))
-        if self._global is None:
-            self._global = self._make_global(context.registry)
+        self._params = self.config.resolved(context.environment_for(map_sequences))
         sub_dir = Path(context.work_dir) / GLOBAL_DIR
         sub_dir.mkdir(parents=True, exist_ok=True)
         self._global.fit(map_sequences, dataclasses.replace(context, work_dir=sub_dir))
-
-    def _make_global(self, registry: Any | None) -> Localizer:
-        if registry is None:
-            from locbench.plugins import get_registry
-            registry = get_registry()
-        return registry.localizer(self.config.global_method).create(dict(self.config.global_config))
 
     def storage_bytes(self) -> int:
         """The global localizer's state (map + retrieval); KISS-ICP builds its local map online."""
@@ -111,8 +99,6 @@ class KissLocalizer(Localizer):
         if state.get("version") != STATE_VERSION:
             raise LocalizerError(f"{directory}: kiss state version {state.get('version')} != {STATE_VERSION}")
         self._params = {k: float(v) for k, v in state["params"].items()}
-        if not self._global_injected:
-            self._global = self._make_global(None)
         self._global.load(directory / GLOBAL_DIR)
 
     def _require_fitted(self) -> None:

@@ -75,7 +75,7 @@ def estimate_max_range(map_sequences: list, environment: str, *, percentile: flo
 def dataset_radii(context, environment: str) -> tuple[float, float, float]:
     """(positive, negative, recall) radii in metres: the dataset's metadata when it has them,
     else 10 / 25 / 25 m outdoors; indoors the recall radius (default 1 m) scales 10 / 25."""
-    meta = dict(getattr(getattr(context, "dataset", None), "metadata", None) or {})
+    meta = dict(getattr(context, "metadata", None) or {})
     default_recall = 25.0 if environment != "indoor" else 1.0
     recall = float(meta.get("recall_radius_m", default_recall))
     positive = float(meta.get("positive_radius_m", recall * 10.0 / 25.0))

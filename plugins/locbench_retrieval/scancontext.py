@@ -117,8 +117,7 @@ class ScanContextLocalizer(RetrievalLocalizer):
     # -- fitting -------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
         cfg = self.config
-        environment = context.environment if context.dataset is not None else (
-            map_sequences[0].environment if map_sequences else "outdoor")
+        environment = context.environment_for(map_sequences)
         self.max_range_m = float(cfg.max_range_m or estimate_max_range(map_sequences, environment))
         descriptors, poses = [], []
         for seq in map_sequences:

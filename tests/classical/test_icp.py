@@ -50,8 +50,8 @@ def test_registry_lists_icp_methods_with_their_capabilities():
     registry = get_registry()
     single, tracking = registry.localizer("icp"), registry.localizer("icp-tracking")
     assert single.sequential is False and tracking.sequential is True
-    assert single.create({}).sequential is False
-    assert tracking.create({"reinit_fitness": 0.3}).sequential is True
+    assert registry.create(single, {}).sequential is False
+    assert registry.create(tracking, {"reinit_fitness": 0.3}).sequential is True
 
 
 @pytest.mark.parametrize("name, model", [("icp", "IcpConfig"), ("icp-tracking", "IcpTrackingConfig")])

@@ -82,7 +82,7 @@ def test_registry_lists_kiss_methods_as_sequential():
     registry = get_registry()
     for name, fixes in (("kiss", True), ("kiss-odometry", False)):
         spec = registry.localizer(name)
-        loc = spec.create({})
+        loc = registry.create(spec, {})
         assert spec.sequential is True and loc.sequential is True and loc.config.fixes is fixes
 
 

@@ -25,7 +25,7 @@ _contracts: dict[str, LocalizerContract] = {}
 def _contract(method: str) -> LocalizerContract:
     if method not in _contracts:
         spec = BUILTINS.registry.localizer(method)
-        if spec.test_config is None and getattr(spec.create(), "trains", False):
+        if spec.test_config is None and getattr(BUILTINS.registry.create(spec), "trains", False):
             pytest.fail(f"method {method!r} (plugin {spec.plugin!r}) trains but declares no test_config: "
                         "pass registry.add_localizer(..., test_config={...}) with its smallest config "
                         "(a few steps, a tiny model) so the contract suite stays fast")

@@ -33,7 +33,7 @@ def test_hook_locbench_register_localizers():
     loaded = load_plugins(autoload=False, extra_plugins=[("mine", LocalizerPlugin())])
     spec = loaded.registry.localizer("hook-test-nn")
     assert (spec.plugin, spec.description, spec.test_config) == ("mine", "from a test plugin", {"bins": 4})
-    assert isinstance(spec.create({"bins": 8}), L.NearestFrameLocalizer)
+    assert isinstance(loaded.registry.create(spec, {"bins": 8}), L.NearestFrameLocalizer)
     assert next(p for p in loaded.plugins if p.name == "mine").localizers == ["hook-test-nn"]
 
 

@@ -152,7 +152,7 @@ def test_interrupted_run_resumes_to_the_same_results(tmp_path, registry, monkeyp
     full = run_benchmark(config(tmp_path, ["mean-pose", "oracle"]), registry=registry, out_dir=tmp_path / "full",
                          progress=False)
 
-    import locbench.runner as runner_module
+    import locbench.runner.run as runner_module
 
     real = runner_module.run_sequence
     calls = {"n": 0}

@@ -7,7 +7,7 @@ import pytest
 from locbench.config import load_yaml
 from locbench.errors import ConfigError, UnknownNameError
 from locbench.plugins import load_plugins
-from locbench.runner import fit_or_load
+from locbench.runner import fit_method
 from locbench.testing import tiny_dataset
 
 from .test_runner import NoConfig, OracleOffset
@@ -39,14 +39,14 @@ def test_a_killed_fit_leaves_no_complete_cache_entry(tmp_path):
     registry.add_localizer("oracle", OracleOffset, NoConfig)
     spec = registry.localizer("interrupted")
     with pytest.raises(KeyboardInterrupt):
-        fit_or_load(spec, spec.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
+        fit_method(spec, spec.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
                     registry=registry, cache_dir=tmp_path)
     assert not list((tmp_path / "fits").glob("interrupted-*/fit.json"))
     # A complete fit is found again, by the same key.
     oracle = registry.localizer("oracle")
-    first = fit_or_load(oracle, oracle.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
+    first = fit_method(oracle, oracle.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
                         registry=registry, cache_dir=tmp_path)
-    second = fit_or_load(oracle, oracle.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
+    second = fit_method(oracle, oracle.make_config(), tiny_dataset(0), seed=0, threads=1, device="cpu",
                          registry=registry, cache_dir=tmp_path)
     assert not first.cached and second.cached and first.key == second.key
     np.testing.assert_allclose(second.localizer.poses, first.localizer.poses)

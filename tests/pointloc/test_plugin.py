@@ -68,7 +68,7 @@ def _sequence(name: str, count: int, seed: int) -> Sequence:
 
 def test_fit_localize_save_load_give_the_same_answers(registry, tmp_path):
     spec = registry.localizer("pointloc")
-    localizer = spec.create(dict(TINY, epochs=2))
+    localizer = registry.create(spec, dict(TINY, epochs=2))
     assert localizer.trains and not localizer.sequential
     train_seq, val_seq, query = _sequence("map", 10, 1), _sequence("val", 4, 2), _sequence("q", 3, 3)
     localizer.fit([train_seq], FitContext(work_dir=tmp_path / "work", seed=1, validation=[val_seq],
@@ -81,7 +81,7 @@ def test_fit_localize_save_load_give_the_same_answers(registry, tmp_path):
     saved.mkdir()
     localizer.save(saved)
     assert localizer.storage_bytes() == (saved / "model.pt").stat().st_size > 10_000
-    fresh = spec.create(dict(TINY, epochs=2))
+    fresh = registry.create(spec, dict(TINY, epochs=2))
     fresh.load(saved)
     for frame, answer in zip(query, answers):
         np.testing.assert_allclose(fresh.localize(frame.cloud).matrix, answer.matrix, atol=1e-6)

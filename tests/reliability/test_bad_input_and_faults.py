@@ -46,7 +46,8 @@ def test_bad_scans_fail_their_frames_with_file_frame_and_reason(tmp_path, folder
     (query / "000004.bin").write_bytes(good.tobytes()[:-6])
     (query / "000005.bin").unlink()
     np.save(query / "000005.npy", good[:, :2])  # wrong shape
-    outcome = run_folder(tmp_path, folder_dataset, ["mean-pose"])
+    # 5 of 8 frames fail; max_failed_fraction 1.0 keeps the method "ok" to check the frames
+    outcome = run_folder(tmp_path, folder_dataset, ["mean-pose"], max_failed_fraction=1.0)
     method = outcome.results["methods"]["mean-pose"]
     assert method["status"] == "ok"
     assert method["summary"]["frames"] == 8 and method["summary"]["failed_frames"] == 5
@@ -67,7 +68,8 @@ def test_a_scan_the_reader_chokes_on_fails_one_frame_not_the_method(tmp_path, fo
     query = folder_dataset / "query"
     (query / "000002.bin").unlink()
     (query / "000002.npy").write_bytes(b"")
-    outcome = run_folder(tmp_path, folder_dataset, ["mean-pose"])
+    # 5 of 8 frames fail; max_failed_fraction 1.0 keeps the method "ok" to check the frames
+    outcome = run_folder(tmp_path, folder_dataset, ["mean-pose"], max_failed_fraction=1.0)
     method = outcome.results["methods"]["mean-pose"]
     assert method["status"] == "ok", method.get("error")
     assert method["summary"]["failed_frames"] == 1
@@ -132,7 +134,7 @@ def test_faulty_answers_fail_their_frames_and_count_against_recall(tmp_path, fol
     Answers.faults = {0: "raise", 1: "none", 2: "matrix", 3: "nan", 4: "skew", 5: "reflection", 6: "last-row"}
     registry = load_plugins(autoload=False).registry
     registry.add_localizer("answers", Answers, NoConfig)
-    outcome = run_folder(tmp_path, folder_dataset, ["answers", "mean-pose"], registry)
+    outcome = run_folder(tmp_path, folder_dataset, ["answers", "mean-pose"], registry, max_failed_fraction=1.0)
     methods = outcome.results["methods"]
     summary = methods["answers"]["summary"]
     assert methods["answers"]["status"] == "ok" and methods["mean-pose"]["status"] == "ok"
@@ -222,15 +224,26 @@ def test_resume_removes_temporaries_a_kill_left_behind(tmp_path, folder_dataset)
     assert [p for p in run.rglob("*") if p.name.endswith(".tmp")] == []
 
 
-@pytest.mark.parametrize("name", ["a/../../../../escape", "../../escape", "..", ".hidden/../../x"])
-def test_method_names_never_write_outside_the_run_folder(tmp_path, folder_dataset, name):
-    run_folder(tmp_path, folder_dataset, [{"name": name, "localizer": "mean-pose"}])
+@pytest.mark.parametrize("name", ["a/../../../../escape", "../../escape", "..", ".hidden/../../x", "x/y", "x" * 300,
+                                  "with space", ""])
+def test_method_names_that_cannot_name_files_are_refused_before_running(tmp_path, folder_dataset, name):
+    from locbench.config import build_config
+
+    with pytest.raises(ConfigError, match="method name|1-80 characters"):
+        config = build_config(RunConfig, {"dataset": f"folder:{folder_dataset}", "methods": [
+            {"name": name, "localizer": "mean-pose"}]}, where="run config")
+        run_benchmark(config, registry=load_plugins(autoload=False).registry, out_dir=tmp_path / "run",
+                      progress=False)
+    assert not (tmp_path / "run").exists()
+    # The run folder's own guard stays: even a name that got past validation stays inside.
     run = (tmp_path / "run").resolve()
-    outside = {p for p in tmp_path.rglob("*") if not p.resolve().is_relative_to(run)
-               and not p.resolve().is_relative_to((tmp_path / "data").resolve())
-               and not p.resolve().is_relative_to((tmp_path / "cache").resolve())}
-    assert outside <= {tmp_path / "run", tmp_path / "data", tmp_path / "cache", tmp_path / "latest"}
     folder = RunFolder(run)
     for path in (folder.frames_path(name, "q"), folder.method_path(name), folder.poses_path(name, "q", "tum"),
                  folder.heartbeat_path(name)):
         assert path.resolve().is_relative_to(run), path
+
+
+def test_names_that_differ_only_by_case_or_slash_do_not_share_files(tmp_path, folder_dataset):
+    with pytest.raises(ConfigError, match="unique"):
+        RunConfig(methods=[{"name": "icp", "localizer": "mean-pose"}, {"name": "ICP", "localizer": "mean-pose"}]
+                  ).method_entries()

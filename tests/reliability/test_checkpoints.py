@@ -46,8 +46,8 @@ def _vlad_state_with_payload(tmp_path):
 
     from locbench.plugins import load_plugins
 
-    spec = load_plugins(autoload=False).registry.localizer("vlad")
-    localizer = spec.create(spec.make_config())
+    registry = load_plugins(autoload=False).registry
+    localizer = registry.create("vlad")
     state = tmp_path / "state"
     state.mkdir()
     (state / "state.json").write_text(json.dumps({"version": STATE_VERSION, "max_range_m": 50.0, "seed": 0,

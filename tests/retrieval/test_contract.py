@@ -7,18 +7,18 @@ from locbench.testing import LocalizerContractTests
 from locbench_retrieval import plugin
 
 
-def _spec(name):
+def _create(name):
     registry = Registry()
     plugin.locbench_register_localizers(registry)
-    return registry.localizer(name)
+    spec = registry.localizer(name)
+    return registry.create(spec, spec.test_config)
 
 
 class TestScanContextContract(LocalizerContractTests):
     name = "scancontext"
 
     def make_localizer(self):
-        spec = _spec("scancontext")
-        return spec.create(spec.test_config)
+        return _create("scancontext")
 
 
 class TestVladContract(LocalizerContractTests):
@@ -27,5 +27,4 @@ class TestVladContract(LocalizerContractTests):
     def make_localizer(self):
         torch = pytest.importorskip("torch")
         torch.set_num_threads(1)  # 2 shared cores: one thread is far faster than two here
-        spec = _spec("vlad")
-        return spec.create(spec.test_config)
+        return _create("vlad")

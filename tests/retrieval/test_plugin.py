@@ -17,7 +17,7 @@ def test_plugin_registers_both_methods():
     registry = Registry()
     plugin.locbench_register_localizers(registry)
     assert set(registry.localizers) == {"scancontext", "vlad"}
-    assert registry.localizer("scancontext").create({}).__class__.__name__ == "ScanContextLocalizer"
+    assert registry.create("scancontext", {}).__class__.__name__ == "ScanContextLocalizer"
     with pytest.raises(ConfigError, match="num_ringz"):
         registry.localizer("scancontext").make_config({"num_ringz": 3})
 

@@ -152,12 +152,11 @@ def test_radii_and_range_follow_the_dataset():
 
     from locbench_retrieval.common import dataset_radii
 
-    outdoor = SimpleNamespace(dataset=SimpleNamespace(metadata={}))
+    outdoor = SimpleNamespace(metadata={})
     assert dataset_radii(outdoor, "outdoor") == (10.0, 25.0, 25.0)
-    indoor = SimpleNamespace(dataset=SimpleNamespace(metadata={"recall_radius_m": 0.5}))
+    indoor = SimpleNamespace(metadata={"recall_radius_m": 0.5})
     assert dataset_radii(indoor, "indoor") == pytest.approx((0.2, 0.5, 0.5))
-    given = SimpleNamespace(dataset=SimpleNamespace(metadata={"positive_radius_m": 3.0,
-                                                              "negative_radius_m": 7.0}))
+    given = SimpleNamespace(metadata={"positive_radius_m": 3.0, "negative_radius_m": 7.0})
     assert dataset_radii(given, "outdoor") == (3.0, 7.0, 25.0)
     with pytest.raises(LocalizerError, match="unknown device"):
         from locbench_retrieval.vlad import resolve_device
