@@ -15,7 +15,7 @@ import typer
 from locbench.errors import (ConfigError, DatasetError, LocbenchError, PluginError, PoseError, ResultsError,
                              UnknownNameError)
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Compare LiDAR localizers on the same data, under the same clock.")
 
 BAD_INPUT_ERRORS = (ConfigError, DatasetError, UnknownNameError, ResultsError, PluginError, PoseError)
@@ -259,6 +259,87 @@ def train(
     what = "loaded from the fit cache" if outcome.cached else f"fitted in {outcome.fit_seconds:.1f} s"
     console.print(f"{method}: {what}; storage {outcome.localizer.storage_bytes():,} bytes; "
                   f"state in {outcome.state_dir}")
+
+
+cache_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help="Show and free the fit and simulation caches.")
+app.add_typer(cache_app, name="cache")
+
+
+def _cache_root(cache_dir: Optional[Path]) -> Path:
+    from locbench.runner import cache_root
+
+    return Path(cache_dir).expanduser() if cache_dir else cache_root()
+
+
+def _worlds(root: Path) -> list[tuple[Path, int, float]]:
+    """(folder, bytes, mtime) of the cached simulated worlds."""
+    from locbench.runner.fitcache import directory_bytes
+
+    sim = root / "sim"
+    if not sim.is_dir():
+        return []
+    return [(p, directory_bytes(p), p.stat().st_mtime) for p in sorted(sim.iterdir())
+            if p.is_dir() and not p.name.startswith(".")]
+
+
+@cache_app.command("list")
+def cache_list(cache_dir: Optional[Path] = typer.Option(None, "--cache-dir", show_default="$LOCBENCH_CACHE_DIR "
+                                                        "or ~/.cache/locbench", help="The cache root.")) -> None:
+    """List cached fits (method, key, size, fit time, last use) and simulated worlds."""
+    from datetime import datetime
+
+    from locbench.reports.tables import format_bytes
+    from locbench.runner import FitCache
+
+    root = _cache_root(cache_dir)
+    entries = FitCache(root).entries()
+    typer.echo(f"fit cache: {root / 'fits'} ({len(entries)} entries, "
+               f"{format_bytes(sum(e.size_bytes for e in entries))})")
+    for e in entries:
+        used = datetime.fromtimestamp(e.last_used).strftime("%Y-%m-%d %H:%M")
+        fit = f"{e.fit_seconds:.1f} s" if isinstance(e.fit_seconds, (int, float)) else "?"
+        typer.echo(f"  {e.method:24s} {e.key}  {format_bytes(e.size_bytes):>10s}  fit {fit:>9s}  last used {used}")
+    worlds = _worlds(root)
+    typer.echo(f"simulated worlds: {root / 'sim'} ({len(worlds)}, {format_bytes(sum(w[1] for w in worlds))})")
+    for path, size, mtime in worlds:
+        typer.echo(f"  {path.name:48s} {format_bytes(size):>10s}  made {datetime.fromtimestamp(mtime):%Y-%m-%d %H:%M}")
+
+
+@cache_app.command("prune")
+def cache_prune(
+    older_than: Optional[str] = typer.Option(None, "--older-than", help="Only entries last used longer ago "
+                                             "than this (e.g. 30d, 12h)."),
+    method: Optional[str] = typer.Option(None, "--method", help="Only fits of this method."),
+    worlds: bool = typer.Option(False, "--worlds", help="Also remove simulated worlds (made longer ago than "
+                                "--older-than; regenerated when next used)."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Say what would be removed; remove nothing."),
+    cache_dir: Optional[Path] = typer.Option(None, "--cache-dir", show_default="$LOCBENCH_CACHE_DIR "
+                                             "or ~/.cache/locbench", help="The cache root."),
+) -> None:
+    """Remove cached fits (all, or by age and method) and, with --worlds, simulated worlds."""
+    import shutil
+    import time
+
+    from locbench.reports.tables import format_bytes
+    from locbench.runner import FitCache
+    from locbench.runner.fitcache import parse_age
+
+    root = _cache_root(cache_dir)
+    age = parse_age(older_than) if older_than is not None else None
+    removed = FitCache(root).prune(older_than_s=age, method=method, dry_run=dry_run)
+    freed = sum(e.size_bytes for e in removed)
+    verb = "would remove" if dry_run else "removed"
+    for e in removed:
+        typer.echo(f"{verb} fit {e.method}-{e.key} ({format_bytes(e.size_bytes)})")
+    if worlds:
+        now = time.time()
+        for path, size, mtime in _worlds(root):
+            if age is None or now - mtime > age:
+                if not dry_run:
+                    shutil.rmtree(path, ignore_errors=True)
+                freed += size
+                typer.echo(f"{verb} world {path.name} ({format_bytes(size)})")
+    typer.echo(f"{verb} {format_bytes(freed)}")
 
 
 def _mount_subcommands() -> None:

@@ -294,6 +294,13 @@ class Sequence:
 
     def __post_init__(self) -> None:
         self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
+        steps = np.diff(self.timestamps)
+        if len(steps) and not (steps > 0).all():
+            k = int(np.argmax(~(steps > 0))) + 1
+            where = f" ({self.sources[k]})" if self.sources is not None and k < len(self.sources) else ""
+            raise DatasetError(f"sequence {self.name!r}: frame {k}{where} has timestamp {self.timestamps[k]!r}, "
+                               f"not after frame {k - 1}'s {self.timestamps[k - 1]!r}: duplicated or "
+                               "out-of-order scans")
         if self.poses is not None:
             self.poses = np.asarray(self.poses, dtype=np.float64)
             if self.poses.shape[1:] != (4, 4) or len(self.poses) != len(self.timestamps):

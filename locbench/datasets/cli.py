@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-app = typer.Typer(help="List, inspect and generate datasets.", no_args_is_help=True)
+app = typer.Typer(help="List, inspect and generate datasets.", no_args_is_help=True, rich_markup_mode=None)
 
 SIZE_HELP = "size of a simulated world: quick (tests, seconds) or default (the main job)"
 
@@ -111,7 +111,7 @@ def plot_dataset(dataset, path: Path) -> None:
 def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
          plot: Optional[Path] = typer.Option(None, "--plot", help="write a PNG of routes and one scan"),
          size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=_size_option),
-         seed: int = typer.Option(0, "--seed"),
+         seed: int = typer.Option(0, "--seed", help="Seed of the generator (or loader)."),
          as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table")) -> None:
     """Splits, frame counts, route length and points per scan of a dataset."""
     dataset = _open(name, size, seed)
@@ -145,11 +145,12 @@ def _disk_bytes(folder: Path) -> int:
 @app.command()
 def generate(name: str = typer.Argument(..., help="a simulated world: synthetic-town or synthetic-room"),
              size: str = typer.Option("default", "--size", help=SIZE_HELP, callback=_size_option),
-             seed: int = typer.Option(0, "--seed"),
+             seed: int = typer.Option(0, "--seed", help="Seed of the generator (or loader)."),
              out: Optional[Path] = typer.Option(None, "--out", help="cache root to write into "
                                                 "(default $LOCBENCH_CACHE_DIR or ~/.cache/locbench)"),
              force: bool = typer.Option(False, "--force", help="regenerate even when cached"),
-             progress: bool = typer.Option(True, "--progress/--no-progress")) -> None:
+             progress: bool = typer.Option(True, "--progress/--no-progress",
+                                           help="Show progress while generating.")) -> None:
     """Generate a simulated world into the cache (no-op when it is already there)."""
     from locbench.sim.worlds import WORLDS, world_folder
 

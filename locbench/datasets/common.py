@@ -104,16 +104,29 @@ def read_pose_file(path: Path) -> tuple[np.ndarray, np.ndarray | None, str]:
                 raise DatasetError(f"quaternion norm is {norm:.6f}, not 1", path=path, line=number)
             m[:3, :3] = quaternion_to_rotation(np.r_[q_xyzw[3], q_xyzw[:3]])
             m[:3, 3] = values[1:4]
-            stamps.append(values[0])
+            if stamps and not values[0] > stamps[-1][0]:
+                raise DatasetError(f"timestamp {values[0]!r} does not increase (the line before, "
+                                   f"{stamps[-1][1]}, has {stamps[-1][0]!r}): duplicated or out-of-order scans",
+                                   path=path, line=number)
+            stamps.append((values[0], number))
         poses.append(check_pose_matrix(m, path, line=number))
     if not poses:
         raise DatasetError("pose file is empty", path=path)
-    return np.stack(poses), (np.asarray(stamps) if fmt == "tum" else None), fmt or "kitti"
+    return np.stack(poses), (np.asarray([t for t, _ in stamps]) if fmt == "tum" else None), fmt or "kitti"
 
 
 def read_times(path: Path) -> np.ndarray:
-    """One timestamp (s) per line (the first number of the line)."""
-    stamps = [_numbers(text, path, n)[0] for n, text in _content_lines(path)]
+    """One timestamp (s) per line (the first number of the line), strictly increasing: a duplicated
+    or decreasing stamp is a DatasetError naming the file and the line."""
+    stamps: list[float] = []
+    previous = 0
+    for number, text in _content_lines(path):
+        value = _numbers(text, path, number)[0]
+        if stamps and not value > stamps[-1]:
+            raise DatasetError(f"timestamp {value!r} does not increase (line {previous} has {stamps[-1]!r}): "
+                               "duplicated or out-of-order scans", path=path, line=number)
+        stamps.append(value)
+        previous = number
     return np.asarray(stamps, dtype=np.float64)
 
 

@@ -111,8 +111,9 @@ def scale_command(
                                                "(e.g. fewer epochs: scaling needs time and storage, not accuracy)."),
     queries: int = typer.Option(10, "--queries", min=1, help="Query scans timed at each size."),
     repeats: int = typer.Option(3, "--repeats", min=1, help="Timed passes over the query scans."),
-    seed: int = typer.Option(0, "--seed"),
-    threads: Optional[int] = typer.Option(None, "--threads", min=1),
+    seed: int = typer.Option(0, "--seed", help="Seed of the dataset and of every fit."),
+    threads: Optional[int] = typer.Option(None, "--threads", min=1, show_default="all cores",
+                                          help="Threads for every method."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default runs/scale-<time>)."),
 ) -> None:
     """Fit methods on maps of growing size; report how query time and storage grow (O(1) vs O(n))."""

@@ -263,7 +263,8 @@ class CacheEntry:
         return self.path / "state"
 
 
-def _directory_bytes(path: Path) -> int:
+def directory_bytes(path: Path) -> int:
+    """Bytes of the files under a folder."""
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
 
 
@@ -356,7 +357,7 @@ class FitCache:
             last_used = used.stat().st_mtime if used.exists() else (path / "fit.json").stat().st_mtime
             out.append(CacheEntry(path, str(meta.get("localizer", method)), str(meta.get("key", key)),
                                   meta.get("fit_seconds"), meta.get("created"), last_used,
-                                  _directory_bytes(path)))
+                                  directory_bytes(path)))
         return sorted(out, key=lambda e: -e.last_used)
 
     def prune(self, *, older_than_s: float | None = None, method: str | None = None,

@@ -79,10 +79,10 @@ def test_kitti_pose_file_round_trip(tmp_path, matrices):
 
 
 @SETTINGS
-@given(pose_lists, st.lists(st.floats(0, 1e6, allow_nan=False), min_size=6, max_size=6))
+@given(pose_lists, st.lists(st.integers(0, 10**12), min_size=6, max_size=6, unique=True))
 def test_runfolder_kitti_and_tum_writers_round_trip_through_the_loader(tmp_path, matrices, stamps):
     """The poses/ files a run writes (KITTI %.9e, TUM %.9f) read back with the loaders' reader."""
-    stamps = sorted(stamps)[: len(matrices)]
+    stamps = [t * 1e-6 for t in sorted(stamps)[: len(matrices)]]  # scan stamps strictly increase
     folder = RunFolder(tmp_path / "run")
     folder._write_poses("m", "s", stamps, list(matrices))
     kitti, _, fmt = read_pose_file(folder.poses_path("m", "s", "kitti"))
@@ -96,9 +96,10 @@ def test_runfolder_kitti_and_tum_writers_round_trip_through_the_loader(tmp_path,
 
 
 @SETTINGS
-@given(pose_lists, st.lists(st.floats(0, 1e9, allow_nan=False), min_size=6, max_size=6),
+@given(pose_lists, st.lists(st.integers(0, 10**15), min_size=6, max_size=6, unique=True),
        st.sampled_from([" ", "\t", ", "]))
 def test_tum_lines_written_by_hand_round_trip(tmp_path, matrices, stamps, sep):
+    stamps = [t * 1e-6 for t in sorted(stamps)]  # scan stamps strictly increase (else DatasetError)
     lines = ["# timestamp tx ty tz qx qy qz qw"]
     for t, m in zip(stamps, matrices):
         w, x, y, z = rotation_to_quaternion(m[:3, :3])
@@ -160,11 +161,25 @@ def test_truncated_or_appended_pose_file_never_crashes(tmp_path, matrices, cut, 
 
 
 @SETTINGS
-@given(st.lists(st.floats(0, 1e9, allow_nan=False), min_size=1, max_size=20))
+@given(st.lists(st.integers(0, 10**15), min_size=1, max_size=20, unique=True))
 def test_times_round_trip(tmp_path, stamps):
+    stamps = [t * 1e-6 for t in sorted(stamps)]  # write_times keeps microseconds
     path = tmp_path / "times.txt"
     write_times(path, np.asarray(stamps))
     np.testing.assert_allclose(read_times(path), stamps, atol=1e-6)
+
+
+@SETTINGS
+@given(st.lists(st.integers(0, 10**9), min_size=2, max_size=20))
+def test_times_that_do_not_increase_name_the_line(tmp_path, stamps):
+    path = tmp_path / "times.txt"
+    path.write_text("".join(f"{t * 1e-3:.6f}\n" for t in stamps))
+    bad = next((i for i in range(1, len(stamps)) if stamps[i] <= stamps[i - 1]), None)
+    if bad is None:
+        assert len(read_times(path)) == len(stamps)
+    else:
+        with pytest.raises(DatasetError, match=rf"line {bad + 1}: timestamp .* does not increase"):
+            read_times(path)
 
 
 # ------------------------------------------------------------------------------------ KITTI calib
