@@ -12,7 +12,7 @@ from typing import Iterable, Sequence as Seq
 
 import numpy as np
 
-from locbench.types import rotation_to_quaternion
+from locbench.geometry import rotation_angle, rotation_to_quaternion
 
 DEFAULT_RECALL_THRESHOLDS: tuple[tuple[float, float], ...] = ((0.25, 2.0), (0.5, 5.0), (1.0, 10.0), (5.0, 10.0))
 PLACE_RECOGNITION_NS: tuple[int, ...] = (1, 5, 10, 25)
@@ -149,8 +149,7 @@ def relative_pose_error(estimated: np.ndarray, ground_truth: np.ndarray,
             err = np.linalg.inv(rel_gt) @ rel_est
             length = along[j] - along[i]
             t_pct.append(100.0 * np.linalg.norm(err[:3, 3]) / length)
-            cos = np.clip((np.trace(err[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-            r_per_m.append(np.degrees(np.arccos(cos)) / length)
+            r_per_m.append(np.degrees(rotation_angle(err[:3, :3])) / length)
         out[f"{d:g}m"] = {
             "pairs": len(t_pct),
             "translation_pct": float(np.mean(t_pct)) if t_pct else None,

@@ -1,9 +1,8 @@
 """Core value types: SE(3) poses, point clouds, frames, sequences and datasets (numpy only).
 
-Conventions (kept stable across the project):
+Conventions (kept stable across the project; rotation and quaternion maths is in locbench.geometry):
 - A `Pose` is T_world_sensor: a 4x4 float64 matrix mapping sensor-frame points into the world.
 - Quaternions are w-first (w, x, y, z) on the w >= 0 hemisphere.
-- log q = arccos(w) * v / ||v|| (zero when v = 0); its norm is half the rotation angle.
 - Points are float32 arrays of shape (N, 3) or (N, 4) (x, y, z[, intensity]) in metres, sensor frame.
 """
 
@@ -16,6 +15,12 @@ from typing import Callable, Iterator, Literal, Mapping
 import numpy as np
 
 from locbench.errors import DatasetError, InvalidInputError, PoseError
+from locbench.geometry import se3
+# kept for plugins written against 0.1 (the implementations live in locbench.geometry):
+from locbench.geometry import quaternion_exp as quaternion_exp
+from locbench.geometry import quaternion_log as quaternion_log
+from locbench.geometry import quaternion_to_rotation as quaternion_to_rotation
+from locbench.geometry import rotation_to_quaternion as rotation_to_quaternion
 
 ORTHONORMAL_TOLERANCE = 1e-4  # max |R^T R - I| accepted; pose files carry about 6-9 digits
 
@@ -64,69 +69,6 @@ def pose_problem(matrix: np.ndarray, tolerance: float = ORTHONORMAL_TOLERANCE) -
     return rotation_problem(m[:3, :3], tolerance)
 
 
-def quaternion_to_rotation(q_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3x3) of a quaternion (w, x, y, z); the quaternion is normalised first."""
-    q = np.asarray(q_wxyz, dtype=np.float64)
-    norm = np.linalg.norm(q)
-    if q.shape != (4,) or not np.isfinite(norm) or norm < 1e-12:
-        raise PoseError(f"a quaternion must be 4 finite numbers with non-zero norm, got {q.tolist()}")
-    w, x, y, z = q / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) with w >= 0 of a 3x3 rotation matrix (Shepperd's method)."""
-    r = np.asarray(rotation, dtype=np.float64)
-    trace = np.trace(r)
-    # Pick the largest of w, x, y, z to divide by, for numerical stability.
-    candidates = [trace, r[0, 0], r[1, 1], r[2, 2]]
-    k = int(np.argmax(candidates))
-    if k == 0:
-        s = np.sqrt(max(trace + 1.0, 0.0)) * 2
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-    elif k == 1:
-        s = np.sqrt(max(1.0 + r[0, 0] - r[1, 1] - r[2, 2], 0.0)) * 2
-        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
-    elif k == 2:
-        s = np.sqrt(max(1.0 + r[1, 1] - r[0, 0] - r[2, 2], 0.0)) * 2
-        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
-    else:
-        s = np.sqrt(max(1.0 + r[2, 2] - r[0, 0] - r[1, 1], 0.0)) * 2
-        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
-
-
-def quaternion_log(q_wxyz: np.ndarray) -> np.ndarray:
-    """log q = arccos(w) * v / ||v|| of a unit quaternion, after moving it to w >= 0; shape (3,)."""
-    q = np.asarray(q_wxyz, dtype=np.float64)
-    q = q / np.linalg.norm(q)
-    if q[0] < 0:
-        q = -q
-    v = q[1:]
-    v_norm = np.linalg.norm(v)
-    if v_norm < 1e-12:
-        return np.zeros(3)
-    return np.arccos(np.clip(q[0], -1.0, 1.0)) * v / v_norm
-
-
-def quaternion_exp(log_q: np.ndarray) -> np.ndarray:
-    """Inverse of `quaternion_log`: exp(u) = (cos ||u||, sin ||u|| * u / ||u||); safe at u = 0."""
-    u = np.asarray(log_q, dtype=np.float64)
-    if u.shape != (3,) or not np.all(np.isfinite(u)):
-        raise PoseError(f"a log-quaternion must be 3 finite numbers, got {u.tolist()}")
-    angle = np.linalg.norm(u)
-    if angle < 1e-12:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    q = np.concatenate([[np.cos(angle)], np.sin(angle) * u / angle])
-    return q if q[0] >= 0 else -q
-
-
 @dataclass(frozen=True, eq=False)
 class Pose:
     """A rigid transform in SE(3), stored as a 4x4 float64 matrix (T_world_sensor by convention)."""
@@ -156,10 +98,7 @@ class Pose:
 
     @classmethod
     def from_rotation_translation(cls, rotation: np.ndarray, translation: np.ndarray) -> Pose:
-        m = np.eye(4)
-        m[:3, :3] = rotation
-        m[:3, 3] = np.asarray(translation, dtype=np.float64).reshape(3)
-        return cls.from_matrix(m)
+        return cls.from_matrix(se3(rotation, translation))
 
     @classmethod
     def from_quaternion(cls, q_wxyz: np.ndarray, translation: np.ndarray) -> Pose:

@@ -12,6 +12,11 @@ from typing import Iterable
 import numpy as np
 
 from locbench.errors import DatasetError
+from locbench.geometry import quaternion_to_rotation
+# kept for plugins written against 0.1 (the implementations live in locbench.geometry):
+from locbench.geometry import euler_to_rotation as euler_to_rotation
+from locbench.geometry import interpolate_poses as interpolate_poses
+from locbench.geometry import xyzrpy_to_matrix as xyzrpy_to_matrix
 from locbench.types import pose_problem
 
 OUTDOOR_RADII = {"recall_radius_m": 25.0, "positive_radius_m": 10.0, "negative_radius_m": 25.0}
@@ -81,8 +86,6 @@ def read_pose_file(path: Path) -> tuple[np.ndarray, np.ndarray | None, str]:
     """Read KITTI (12 numbers: 3x4 row-major) or TUM (`t tx ty tz qx qy qz qw`) lines.
 
     Returns poses (M, 4, 4), timestamps (M,) for TUM (else None) and the format name."""
-    from locbench.types import quaternion_to_rotation
-
     poses, stamps, fmt = [], [], None
     for number, text in _content_lines(path):
         values = _numbers(text.replace(",", " "), path, number)
@@ -151,43 +154,3 @@ def _file_size(path: Path, frame: int | None) -> int:
         return path.stat().st_size
     except OSError as exc:
         raise DatasetError(f"cannot read scan ({exc.strerror})", path=path, frame=frame) from exc
-
-
-def euler_to_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) @ Ry(pitch) @ Rx(roll) (radians), the Oxford SDK / NCLT convention."""
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
-
-
-def xyzrpy_to_matrix(values: Iterable[float]) -> np.ndarray:
-    """4x4 transform from (x, y, z, roll, pitch, yaw), metres and radians, R = Rz Ry Rx."""
-    x, y, z, roll, pitch, yaw = [float(v) for v in values]
-    m = np.eye(4)
-    m[:3, :3] = euler_to_rotation(roll, pitch, yaw)
-    m[:3, 3] = [x, y, z]
-    return m
-
-
-def interpolate_poses(query_times: np.ndarray, times: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """Poses (K, 4, 4) at `query_times` from sorted samples (times (M,), poses (M, 4, 4)): linear in
-    translation, slerp in rotation. Query times must lie within [times[0], times[-1]]."""
-    from scipy.spatial.transform import Rotation, Slerp
-
-    times = np.asarray(times, dtype=np.float64)
-    order = np.argsort(times, kind="stable")
-    times, poses = times[order], np.asarray(poses)[order]
-    keep = np.r_[True, np.diff(times) > 0]
-    times, poses = times[keep], poses[keep]
-    q = np.asarray(query_times, dtype=np.float64)
-    out = np.tile(np.eye(4), (len(q), 1, 1))
-    if len(times) == 1:
-        out[:] = poses[0]
-        return out
-    slerp = Slerp(times, Rotation.from_matrix(poses[:, :3, :3]))
-    out[:, :3, :3] = slerp(q).as_matrix()
-    for axis in range(3):
-        out[:, axis, 3] = np.interp(q, times, poses[:, axis, 3])
-    return out

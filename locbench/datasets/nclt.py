@@ -19,9 +19,9 @@ from typing import Sequence as Seq
 
 import numpy as np
 
-from locbench.datasets.common import (_content_lines, inside_root, interpolate_poses, resolve_root,
-                                      retrieval_radii, xyzrpy_to_matrix)
+from locbench.datasets.common import _content_lines, inside_root, resolve_root, retrieval_radii
 from locbench.errors import DatasetError
+from locbench.geometry import interpolate_poses, xyzrpy_to_matrix
 from locbench.types import Dataset, Sequence, Splits
 
 BODY_TO_VELODYNE = (0.002, -0.004, -0.957, np.deg2rad(0.807), np.deg2rad(0.166), np.deg2rad(-90.703))

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from locbench.geometry import yaw_of
+
 
 @dataclass(frozen=True)
 class LidarModel:
@@ -95,7 +97,7 @@ def dynamic_ray_mask(pose: np.ndarray, lidar: LidarModel, centers_xy: np.ndarray
     if len(centers_xy) == 0:
         return np.zeros(steps * lidar.beams, dtype=bool)
     d = np.asarray(centers_xy) - pose[:2, 3]
-    heading = np.arctan2(pose[1, 0], pose[0, 0])
+    heading = yaw_of(pose)
     dist = np.linalg.norm(d, axis=1)
     center_az = np.arctan2(d[:, 1], d[:, 0]) - heading
     half = np.where(dist > radii, np.arcsin(np.clip(radii / np.maximum(dist, 1e-9), 0, 1)), np.pi)

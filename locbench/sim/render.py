@@ -8,6 +8,7 @@ from typing import Callable
 import numpy as np
 
 from locbench.datasets.common import write_kitti_poses, write_times
+from locbench.geometry import xyzrpy_to_matrix
 from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, dynamic_ray_mask, simulate_scan
 
 
@@ -46,9 +47,9 @@ def progress_bar(total: int, enabled: bool, description: str):
 
 
 def pose_matrix(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """T_world_sensor from position (m) and roll/pitch/yaw (rad), R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    from locbench.datasets.common import xyzrpy_to_matrix
+    """T_world_sensor from position (m) and roll/pitch/yaw (rad), R = Rz(yaw) Ry(pitch) Rx(roll).
 
+    Kept for plugins written against 0.1; new code calls locbench.geometry.xyzrpy_to_matrix."""
     return xyzrpy_to_matrix((x, y, z, roll, pitch, yaw))
 
 

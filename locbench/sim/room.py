@@ -18,7 +18,8 @@ from pydantic import Field
 
 from locbench.config import StrictModel, build_config
 from locbench.sim import meshes as M
-from locbench.sim.render import pose_matrix, progress_bar, render_sequence
+from locbench.geometry import xyzrpy_to_matrix
+from locbench.sim.render import progress_bar, render_sequence
 
 WORLD = "synthetic-room"
 ROOM_X, ROOM_Y, ROOM_Z = 5.0, 4.0, 2.6
@@ -194,7 +195,7 @@ def generate_room(folder: Path, params: RoomParams, seed: int, *, progress: bool
             robot = plan_robot(params, rng)
             z = params.sensor_height_m + rng.normal(0, 0.003, len(robot))
             tilt = np.deg2rad(rng.normal(0, 0.3, (len(robot), 2)))
-            poses = np.stack([pose_matrix(r[0], r[1], z[k], tilt[k, 0], tilt[k, 1], r[2])
+            poses = np.stack([xyzrpy_to_matrix((r[0], r[1], z[k], tilt[k, 0], tilt[k, 1], r[2]))
                               for k, r in enumerate(robot)])
             times = robot[:, 3]
             persons = [plan_person(float(times[-1]), params, rng, params.frame_interval_s)

@@ -21,7 +21,8 @@ from pydantic import Field
 
 from locbench.config import StrictModel, build_config
 from locbench.sim import meshes as M
-from locbench.sim.render import pose_matrix, progress_bar, render_sequence, smooth_noise
+from locbench.geometry import xyzrpy_to_matrix
+from locbench.sim.render import progress_bar, render_sequence, smooth_noise
 
 WORLD = "synthetic-town"
 # Corners of the street loop (m), driven in this order and closed back to the first one.
@@ -390,7 +391,7 @@ def plan_traversal(town: Town, params: TownParams, rng: np.random.Generator) -> 
     pitch = np.deg2rad(smooth_noise(rng, s_all, 0.6, (10, 40)))
     roll = np.deg2rad(smooth_noise(rng, s_all, 0.5, (10, 40)))
     z = params.sensor_height_m + smooth_noise(rng, s_all, 0.03, (5, 20))
-    poses = np.stack([pose_matrix(xy[k, 0], xy[k, 1], z[k], roll[k], pitch[k], yaw[k])
+    poses = np.stack([xyzrpy_to_matrix((xy[k, 0], xy[k, 1], z[k], roll[k], pitch[k], yaw[k]))
                       for k in range(len(s_all))])
     return {"poses": poses, "times": times, "s": s_all, "lane_offset_m": float(lane),
             "speed_mps": float(base_speed)}

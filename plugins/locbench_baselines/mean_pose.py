@@ -12,26 +12,13 @@ import numpy as np
 
 from locbench.config import StrictModel
 from locbench.errors import LocalizerError
+from locbench.geometry import mean_pose
 from locbench.protocols import FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence, validate_points
 
 
 class MeanPoseConfig(StrictModel):
     """mean-pose has no parameters."""
-
-
-def mean_pose(poses: np.ndarray) -> np.ndarray:
-    """Mean of (K, 4, 4) poses: arithmetic mean translation, chordal L2 mean rotation."""
-    p = np.asarray(poses, dtype=np.float64)
-    u, _, vt = np.linalg.svd(p[:, :3, :3].sum(axis=0))
-    rotation = u @ vt
-    if np.linalg.det(rotation) < 0:
-        u[:, -1] *= -1
-        rotation = u @ vt
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = p[:, :3, 3].mean(axis=0)
-    return out
 
 
 class MeanPoseLocalizer(Localizer):

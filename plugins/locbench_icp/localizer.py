@@ -17,6 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from locbench.errors import LocalizerError
+from locbench.geometry import orthonormalize_pose
 from locbench.protocols import Candidate, FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence, validate_points
 from locbench_icp.config import IcpConfig, IcpTrackingConfig, StageConfig
@@ -201,11 +202,8 @@ class IcpLocalizer(Localizer):
         if cfg.reject_below_fitness is not None and result.inlier_ratio < cfg.reject_below_fitness:
             raise LocalizerError(f"icp: best fitness {result.inlier_ratio:.3f} is below "
                                  f"reject_below_fitness={cfg.reject_below_fitness}")
-        matrix = result.T_world_sensor.copy()
-        # Re-orthonormalise the rotation (SVD) so accumulated float error never fails validation.
-        u, _, vt = np.linalg.svd(matrix[:3, :3])
-        matrix[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-        return Pose(matrix)
+        # Re-orthonormalise the rotation so accumulated float error never fails validation.
+        return Pose(orthonormalize_pose(result.T_world_sensor))
 
     def localize(self, cloud: PointCloud) -> Pose:
         self._diagnostics = {}

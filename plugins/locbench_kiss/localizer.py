@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from locbench.errors import LocalizerError
+from locbench.geometry import orthonormalize_pose, rotation_angle
 from locbench.protocols import FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence, validate_points
 from locbench_kiss.config import KissConfig
@@ -41,14 +42,6 @@ from locbench_kiss.config import KissConfig
 STATE_VERSION = 1
 STATE_FILE = "kiss_state.json"
 GLOBAL_DIR = "global"
-
-
-def _orthonormalised(matrix: np.ndarray) -> np.ndarray:
-    m = np.array(matrix, dtype=np.float64)
-    u, _, vt = np.linalg.svd(m[:3, :3])
-    m[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-    m[3] = [0.0, 0.0, 0.0, 1.0]
-    return m
 
 
 def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
@@ -196,7 +189,7 @@ class KissLocalizer(Localizer):
 
     def _far_apart(self, a: np.ndarray, b: np.ndarray, metres: float, degrees: float) -> bool:
         d = np.linalg.inv(a) @ b
-        angle = np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1.0, 1.0)))
+        angle = np.degrees(rotation_angle(d[:3, :3]))
         return bool(np.linalg.norm(d[:3, 3]) > metres or angle > degrees)
 
     def _fixes_move_steadily(self, k: int) -> bool:
@@ -287,7 +280,7 @@ class KissLocalizer(Localizer):
         if self._graph is None:
             raise LocalizerError(f"kiss: no absolute fix yet at frame {k} "
                                  f"({diag.get('fix_rejected', 'none accepted')}); the pose in the map is unknown")
-        estimate = _orthonormalised(self._graph.estimate(k))
+        estimate = orthonormalize_pose(self._graph.estimate(k))
         self._online[k] = estimate
         return Pose(estimate)
 
@@ -304,7 +297,7 @@ class KissLocalizer(Localizer):
         smoothed = np.full((count, 4, 4), np.nan)
         for _, graph in self._segments:  # later segments overwrite the frames they re-anchored
             for key, matrix in graph.all_estimates().items():
-                smoothed[key] = _orthonormalised(matrix)
+                smoothed[key] = orthonormalize_pose(matrix)
         online = np.full((count, 4, 4), np.nan)
         for i, matrix in enumerate(self._online):
             if matrix is not None:

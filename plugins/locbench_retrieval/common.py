@@ -6,8 +6,11 @@ import math
 
 import numpy as np
 
+from locbench.geometry import mean_quaternion, quaternion_to_rotation
+# kept for plugins written against 0.1 (the implementation lives in locbench.geometry):
+from locbench.geometry import yaw_rotation as yaw_rotation
 from locbench.protocols import Candidate, Localizer
-from locbench.types import PointCloud, Pose, quaternion_to_rotation
+from locbench.types import PointCloud, Pose
 
 # The runner's place-recognition recall needs recall@1% and recall@N (N up to 25) candidates.
 MIN_RECALL_CANDIDATES = 25
@@ -19,19 +22,11 @@ def required_candidate_count(database_size: int) -> int:
     return int(min(database_size, max(MIN_RECALL_CANDIDATES, math.ceil(0.01 * database_size))))
 
 
-def yaw_rotation(yaw_rad: float) -> np.ndarray:
-    """4x4 rotation about the sensor's z axis by `yaw_rad` (counter-clockwise seen from above)."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    m = np.eye(4)
-    m[:2, :2] = [[c, -s], [s, c]]
-    return m
-
-
 def combine_candidate_poses(candidates: list[Candidate], k: int, epsilon: float = 1e-6) -> Pose:
     """Weighted mean of the top-k candidates' poses, weights 1 / (score + epsilon).
 
     Translation: weighted mean (metres, world frame). Rotation: weighted mean of quaternions
-    sign-aligned with the best one, renormalised (the chordal L2 mean; fine for nearby rotations).
+    sign-aligned with the best one, renormalised (`mean_quaternion`; fine for nearby rotations).
     With k = 1 this is the best candidate's pose."""
     top = candidates[:max(1, k)]
     if len(top) == 1:
@@ -39,13 +34,7 @@ def combine_candidate_poses(candidates: list[Candidate], k: int, epsilon: float 
     weights = np.array([1.0 / (max(c.score, 0.0) + epsilon) for c in top])
     weights /= weights.sum()
     translation = sum(w * c.pose.translation for w, c in zip(weights, top))
-    reference = top[0].pose.quaternion
-    quats = []
-    for c in top:
-        q = c.pose.quaternion
-        quats.append(q if np.dot(q, reference) >= 0 else -q)
-    q_mean = np.einsum("i,ij->j", weights, np.array(quats))
-    rotation = quaternion_to_rotation(q_mean / np.linalg.norm(q_mean))
+    rotation = quaternion_to_rotation(mean_quaternion(np.array([c.pose.quaternion for c in top]), weights))
     return Pose.from_rotation_translation(rotation, translation)
 
 

@@ -7,8 +7,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from locbench.errors import InvalidInputError, PoseError
-from locbench.types import (Pose, Sequence, quaternion_exp, quaternion_log, rotation_to_quaternion,
-                            validate_points)
+from locbench.types import Pose, Sequence, validate_points
 
 unit_quaternions = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(
     lambda q: np.linalg.norm(q) > 1e-3).map(lambda q: np.asarray(q) / np.linalg.norm(q))
@@ -24,22 +23,6 @@ def test_quaternion_matrix_round_trip_matches_scipy(q, t):
     assert back[0] >= 0
     np.testing.assert_allclose(np.abs(np.dot(back, q)), 1.0, atol=1e-9)  # same rotation, either sign
     np.testing.assert_allclose(pose.translation, t)
-
-
-@given(unit_quaternions)
-def test_log_quaternion_round_trip(q):
-    q = q if q[0] >= 0 else -q
-    u = quaternion_log(q)
-    assert np.linalg.norm(u) <= np.pi / 2 + 1e-9  # half the rotation angle, hemisphere w >= 0
-    np.testing.assert_allclose(np.abs(np.dot(quaternion_exp(u), q)), 1.0, atol=1e-9)
-
-
-def test_log_quaternion_norm_is_half_the_angle():
-    angle = 0.7
-    q = rotation_to_quaternion(Rotation.from_rotvec([0, 0, angle]).as_matrix())
-    assert np.linalg.norm(quaternion_log(q)) == pytest.approx(angle / 2)
-    np.testing.assert_allclose(quaternion_log([1, 0, 0, 0]), 0.0)
-    np.testing.assert_allclose(quaternion_exp(np.zeros(3)), [1, 0, 0, 0])
 
 
 @settings(max_examples=50)

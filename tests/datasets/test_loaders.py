@@ -9,7 +9,7 @@ from locbench.datasets.nclt import load_nclt
 from locbench.datasets.oxford import decode_velodyne_png, load_oxford
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
-from locbench.types import rotation_to_quaternion
+from locbench.geometry import rotation_to_quaternion
 from .dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
 
 
@@ -134,7 +134,7 @@ def test_oxford_interpolates_ins_and_applies_extrinsics(tmp_path):
 def test_oxford_default_extrinsics_and_block_layout(tmp_path):
     _write_oxford(tmp_path)
     ds = load_oxford(tmp_path)
-    from locbench.datasets.common import xyzrpy_to_matrix
+    from locbench.geometry import xyzrpy_to_matrix
     from locbench.datasets.oxford import INS_EXTRINSICS, VELODYNE_LEFT_EXTRINSICS
 
     t_ins_velo = np.linalg.inv(xyzrpy_to_matrix(INS_EXTRINSICS)) @ xyzrpy_to_matrix(VELODYNE_LEFT_EXTRINSICS)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from locbench.types import quaternion_log, rotation_to_quaternion
+from locbench.geometry import quaternion_log, rotation_to_quaternion
 from pointloc.data import (PoseNormalizer, headings, inference_sample,
                            log_quaternions_to_quaternions, pose_errors, reference_heading,
                            rotations_to_log_quaternions, sample_points)

@@ -17,7 +17,6 @@ from locbench.datasets.common import (
     read_times,
     write_kitti_poses,
     write_times,
-    xyzrpy_to_matrix,
 )
 from locbench.datasets.folder import read_scan_file
 from locbench.datasets.kitti import read_calib_tr
@@ -26,7 +25,8 @@ from locbench.datasets.oxford import decode_velodyne_png, read_ins
 from locbench.datasets.vreloc import read_matrix_pose
 from locbench.errors import DatasetError
 from locbench.results import RunFolder
-from locbench.types import Pose, pose_problem, rotation_to_quaternion
+from locbench.geometry import rotation_to_quaternion, xyzrpy_to_matrix
+from locbench.types import Pose, pose_problem
 
 from tests.datasets.dataset_writers import encode_velodyne_png
 

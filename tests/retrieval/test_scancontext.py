@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from locbench.errors import InvalidInputError, LocalizerError
+from locbench.geometry import yaw_rotation
 from locbench.protocols import FitContext
 from locbench.types import PointCloud, Pose
-from locbench_retrieval.common import required_candidate_count, yaw_rotation
+from locbench_retrieval.common import required_candidate_count
 from locbench_retrieval.config import ScanContextConfig
 from locbench_retrieval.scancontext import (ScanContextLocalizer, best_shift, scan_context,
                                             shift_distances)
