@@ -74,8 +74,9 @@ def test_yaw_of_inverts_the_euler_yaw(yaw, pitch, roll):
     # |pitch| < pi/2: atan2(R10, R00) = atan2(cos(pitch) sin(yaw), cos(pitch) cos(yaw)) = yaw
     m = G.xyzrpy_to_matrix((0, 0, 0, roll, pitch, yaw))
     expected = Rotation.from_matrix(m[:3, :3]).as_euler("xyz")[2]
-    assert float(G.yaw_of(m)) == pytest.approx(expected, abs=1e-9)
-    assert float(G.yaw_of(m[:3, :3])) == pytest.approx(expected, abs=1e-9)
+    wrapped = lambda a: float(np.angle(np.exp(1j * (a - expected))))  # noqa: E731  (-pi == pi)
+    assert wrapped(G.yaw_of(m)) == pytest.approx(0.0, abs=1e-9)
+    assert wrapped(G.yaw_of(m[:3, :3])) == pytest.approx(0.0, abs=1e-9)
     stacked = G.yaw_of(np.stack([m, m]))
     assert stacked.shape == (2,)
 
