@@ -32,6 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
+from locbench.environments import recall_radius_m  # noqa: E402
 from locbench.metrics import place_recognition_recall  # noqa: E402
 from locbench.protocols import FitContext  # noqa: E402
 from locbench.registry import DatasetOptions, Registry  # noqa: E402
@@ -109,7 +110,7 @@ def evaluate(method: str, overrides: dict, dataset, args, registry: Registry) ->
     map_positions = localizer.database.positions
     spacing = float(np.median(np.concatenate([
         np.linalg.norm(np.diff(s.frame_poses[:, :3, 3], axis=0), axis=1) for s in dataset.split("map")])))
-    radius = float(dataset.metadata.get("recall_radius_m", 25.0))
+    radius = recall_radius_m(dataset.metadata, dataset.environment)
     t_err, r_err, cand_positions, truth, desc_ms, search_ms, total_ms, failures = [], [], [], [], [], [], [], 0
     query_descriptor_inputs = []
     for seq in dataset.split("query"):

@@ -220,18 +220,13 @@ def train(
 
 
 def _mount_subcommands() -> None:
-    try:
-        from locbench.datasets.cli import app as datasets_app
-    except ImportError:
-        datasets_app = None
-    if datasets_app is not None:
-        app.add_typer(datasets_app, name="datasets", help="List, inspect and generate datasets.")
-    try:
-        from locbench.reports.cli import register
-    except ImportError:
-        register = None
-    if register is not None:
-        register(app)
+    from locbench.datasets.cli import app as datasets_app
+    from locbench.reports.cli import register as register_reports
+    from locbench.sim.cli import register as register_generate
+
+    register_generate(datasets_app)
+    app.add_typer(datasets_app, name="datasets", help="List, inspect and generate datasets.")
+    register_reports(app)
 
 
 _mount_subcommands()

@@ -26,6 +26,7 @@ ALLOW_LIST_ENV = "LOCBENCH_PLUGINS"
 # Module paths of the plugins shipped with locbench. Importing them must stay cheap: heavy
 # libraries (torch, open3d, gtsam, kiss-icp) are imported inside factories, not at module level.
 BUILTIN_PLUGINS: tuple[tuple[str, str], ...] = (
+    ("sim", "locbench.sim.plugin"),
     ("datasets", "locbench.datasets.plugin"),
     ("baselines", "locbench_baselines.plugin"),
     ("pointloc", "locbench_pointloc.plugin"),

@@ -1,4 +1,5 @@
-"""`locbench datasets ...`: list, info (with a PNG plot) and generate. Mounted by locbench.cli.
+"""`locbench datasets ...`: list and info (with a PNG plot). Mounted by locbench.cli, which also adds
+`generate` from locbench.sim.cli (the simulated worlds build on datasets, not the reverse).
 
 Library errors propagate as LocbenchError subclasses; the core CLI turns them into exit codes.
 """
@@ -6,7 +7,6 @@ Library errors propagate as LocbenchError subclasses; the core CLI turns them in
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 from typing import Optional
 
@@ -29,7 +29,7 @@ def _open(selector: str, size: str, seed: int, progress: bool = True):
     return _registry().open_dataset(selector, DatasetOptions(size=size, seed=seed, progress=progress))
 
 
-def _size_option(value: str) -> str:
+def size_option(value: str) -> str:
     if value not in ("quick", "default"):
         raise typer.BadParameter("must be quick or default")
     return value
@@ -110,7 +110,7 @@ def plot_dataset(dataset, path: Path) -> None:
 @app.command()
 def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
          plot: Optional[Path] = typer.Option(None, "--plot", help="write a PNG of routes and one scan"),
-         size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=_size_option),
+         size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=size_option),
          seed: int = typer.Option(0, "--seed"),
          as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table")) -> None:
     """Splits, frame counts, route length and points per scan of a dataset."""
@@ -136,36 +136,3 @@ def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
     if plot is not None:
         plot_dataset(dataset, plot)
         typer.echo(f"wrote {plot}")
-
-
-def _disk_bytes(folder: Path) -> int:
-    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
-
-
-@app.command()
-def generate(name: str = typer.Argument(..., help="a simulated world: synthetic-town or synthetic-room"),
-             size: str = typer.Option("default", "--size", help=SIZE_HELP, callback=_size_option),
-             seed: int = typer.Option(0, "--seed"),
-             out: Optional[Path] = typer.Option(None, "--out", help="cache root to write into "
-                                                "(default $LOCBENCH_CACHE_DIR or ~/.cache/locbench)"),
-             force: bool = typer.Option(False, "--force", help="regenerate even when cached"),
-             progress: bool = typer.Option(True, "--progress/--no-progress")) -> None:
-    """Generate a simulated world into the cache (no-op when it is already there)."""
-    from locbench.sim.worlds import WORLDS, world_folder
-
-    if name not in WORLDS:
-        from locbench.errors import UnknownNameError
-
-        raise UnknownNameError("simulated world", name, list(WORLDS))
-    start = time.perf_counter()
-    folder, generated = world_folder(name, size=size, seed=seed, cache_dir=out, progress=progress,
-                                     force=force)
-    seconds = time.perf_counter() - start
-    manifest = json.loads((folder / "dataset.json").read_text())
-    scans = sum(m["metadata"]["scans"] for m in manifest["sequences"].values())
-    report = {"world": name, "size": size, "seed": seed, "folder": str(folder), "generated_now": generated,
-              "seconds": round(seconds, 2), "scans": scans,
-              "scans_per_second": round(scans / seconds, 1) if generated else None,
-              "points_per_scan_mean": round(manifest["metadata"]["points_per_scan_mean"]),
-              "disk_mb": round(_disk_bytes(folder) / 1e6, 1)}
-    typer.echo(json.dumps(report, indent=1))

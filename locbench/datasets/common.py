@@ -13,23 +13,13 @@ import numpy as np
 
 from locbench.errors import DatasetError
 from locbench.geometry import quaternion_to_rotation
-# kept for plugins written against 0.1 (the implementations live in locbench.geometry):
+# kept for plugins written against 0.1 (the implementations live in locbench.environments, .geometry):
+from locbench.environments import OUTDOOR_RADII as OUTDOOR_RADII
+from locbench.environments import retrieval_radii as retrieval_radii
 from locbench.geometry import euler_to_rotation as euler_to_rotation
 from locbench.geometry import interpolate_poses as interpolate_poses
 from locbench.geometry import xyzrpy_to_matrix as xyzrpy_to_matrix
 from locbench.types import pose_problem
-
-OUTDOOR_RADII = {"recall_radius_m": 25.0, "positive_radius_m": 10.0, "negative_radius_m": 25.0}
-
-
-def retrieval_radii(environment: str, scale: float | None = None) -> dict[str, float]:
-    """Place-recognition radii (m): 25 / 10 / 25 outdoors (recall / positive / negative); indoors
-    scaled by `scale` (default 0.04, i.e. 1.0 / 0.4 / 1.0 m for a 4 m x 5 m room)."""
-    if environment == "outdoor" and scale is None:
-        return dict(OUTDOOR_RADII)
-    factor = 0.04 if scale is None else float(scale)
-    return {k: round(v * factor, 6) for k, v in OUTDOOR_RADII.items()}
-
 
 def resolve_root(path: str | os.PathLike | None, kind: str) -> Path:
     """The dataset root as an absolute, existing directory."""

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from locbench.datasets.common import (inside_root, read_bin_rows, read_pose_file, read_times,
-                                      resolve_root, retrieval_radii)
+from locbench.datasets.common import inside_root, read_bin_rows, read_pose_file, read_times, resolve_root
+from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits
 

@@ -16,7 +16,8 @@ from typing import Sequence as Seq
 import numpy as np
 
 from locbench.datasets.common import (check_pose_matrix, inside_root, read_bin_rows, read_pose_file,
-                                      read_times, resolve_root, retrieval_radii, _content_lines, _numbers)
+                                      read_times, resolve_root, _content_lines, _numbers)
+from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits
 

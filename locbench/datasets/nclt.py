@@ -19,7 +19,8 @@ from typing import Sequence as Seq
 
 import numpy as np
 
-from locbench.datasets.common import _content_lines, inside_root, resolve_root, retrieval_radii
+from locbench.datasets.common import _content_lines, inside_root, resolve_root
+from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.geometry import interpolate_poses, xyzrpy_to_matrix
 from locbench.types import Dataset, Sequence, Splits

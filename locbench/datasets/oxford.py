@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from locbench.datasets.common import (_content_lines, _numbers, inside_root, read_bin_blocks, read_times,
-                                      resolve_root, retrieval_radii)
+                                      resolve_root)
+from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.geometry import interpolate_poses, xyzrpy_to_matrix
 from locbench.types import Dataset, Sequence, Splits

@@ -1,5 +1,6 @@
-"""The built-in datasets plugin: simulated worlds and the loaders. Imports cheaply (no numpy-heavy
-or open3d imports at module level); each factory imports its module when called."""
+"""The built-in loaders plugin: kitti:, oxford:, vreloc:, nclt:, folder:. Imports cheaply (no
+numpy-heavy imports at module level); each factory imports its loader when called. The simulated
+worlds register themselves from locbench.sim.plugin (sim builds on datasets, never the reverse)."""
 
 from __future__ import annotations
 
@@ -10,20 +11,6 @@ from locbench.hookspecs import hookimpl
 if TYPE_CHECKING:
     from locbench.registry import DatasetOptions, Registry
     from locbench.types import Dataset
-
-
-def _town(options: DatasetOptions) -> Dataset:
-    from locbench.sim.worlds import open_world
-
-    return open_world("synthetic-town", size=options.size, seed=options.seed, params=options.params,
-                      cache_dir=options.cache_dir, progress=options.progress)
-
-
-def _room(options: DatasetOptions) -> Dataset:
-    from locbench.sim.worlds import open_world
-
-    return open_world("synthetic-room", size=options.size, seed=options.seed, params=options.params,
-                      cache_dir=options.cache_dir, progress=options.progress)
 
 
 def _loader(kind: str):
@@ -47,9 +34,5 @@ LOADER_DESCRIPTIONS = {
 
 @hookimpl
 def locbench_register_datasets(registry: Registry) -> None:
-    registry.add_dataset("synthetic-town", _town, takes_path=False,
-                         description="simulated town, ~600 m loop, 9 traversals (4 map, 1 val, 4 query)")
-    registry.add_dataset("synthetic-room", _room, takes_path=False,
-                         description="simulated 5 m x 4 m room, 18 sequences, persons walking in 11-18")
     for kind, description in LOADER_DESCRIPTIONS.items():
         registry.add_dataset(kind, _loader(kind), takes_path=True, description=description)

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from locbench.datasets.common import (_content_lines, _numbers, check_pose_matrix, inside_root,
-                                      read_bin_blocks, resolve_root, retrieval_radii)
+                                      read_bin_blocks, resolve_root)
+from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits
 

@@ -175,7 +175,7 @@ def plan_person(duration: float, params: RoomParams, rng: np.random.Generator, d
 
 def generate_room(folder: Path, params: RoomParams, seed: int, *, progress: bool = False) -> dict[str, Any]:
     """Write the sequences of synthetic-room into `folder`; returns the dataset metadata."""
-    from locbench.datasets.common import retrieval_radii
+    from locbench.environments import retrieval_radii
     from locbench.datasets.folder import write_manifest
     from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects
     from locbench.sim.town import add_person

@@ -442,7 +442,7 @@ class _Movers:
 def generate_town(folder: Path, params: TownParams, seed: int, *, progress: bool = False) -> dict[str, Any]:
     """Write all traversals of synthetic-town into `folder` (plain-folder layout plus dataset.json).
     Returns the dataset metadata."""
-    from locbench.datasets.common import retrieval_radii
+    from locbench.environments import retrieval_radii
     from locbench.datasets.folder import write_manifest
     from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects
     from locbench.types import Splits

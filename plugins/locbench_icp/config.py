@@ -12,6 +12,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from locbench.config import StrictModel
+from locbench.environments import environment_defaults
 
 
 class StageConfig(StrictModel):
@@ -82,9 +83,7 @@ class IcpConfig(StrictModel):
 
     def resolved(self, environment: str) -> dict[str, float]:
         """map_voxel_m, scan_voxel_m, max_range_m with None replaced by the environment default."""
-        defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])
-        return {key: float(getattr(self, key) if getattr(self, key) is not None else defaults[key])
-                for key in ("map_voxel_m", "scan_voxel_m", "max_range_m")}
+        return environment_defaults(self, ENVIRONMENT_DEFAULTS, environment)
 
 
 class IcpTrackingConfig(IcpConfig):

@@ -16,6 +16,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from locbench.environments import fit_environment
 from locbench.errors import LocalizerError
 from locbench.geometry import orthonormalize_pose
 from locbench.protocols import Candidate, FitContext, Localizer
@@ -46,13 +47,6 @@ def _candidates_of(provider: Any, cloud: PointCloud, k: int) -> list[Candidate]:
     return ranked or [Candidate(pose, 0.0, -1)]
 
 
-def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
-    """The dataset's environment; without a dataset in the context, the first map sequence's."""
-    if context.dataset is not None:
-        return context.environment
-    return map_sequences[0].environment if map_sequences else "outdoor"
-
-
 class IcpLocalizer(Localizer):
     """Single-shot scan-to-map ICP (small_gicp VGICP/GICP) seeded by retrieval candidates."""
 
@@ -71,7 +65,7 @@ class IcpLocalizer(Localizer):
     # -- fitting ------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
         cfg = self.config
-        self._params = cfg.resolved(_environment(map_sequences, context))
+        self._params = cfg.resolved(fit_environment(map_sequences, context))
         self._map_points = build_point_map(
             map_sequences, voxel_m=self._params["map_voxel_m"], max_range_m=self._params["max_range_m"],
             frame_stride=cfg.map_frame_stride, downsample=voxel_downsample)

@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import Field
 
 from locbench.config import StrictModel
+from locbench.environments import environment_defaults
 
 # Outdoors 1.5 m voxels rather than KISS-ICP's max_range / 100 = 1.0 m: on synthetic-town default
 # (51k-point 32-beam scans) registration cost halved with equal odometry ATE (2.1 vs 2.2 m over 120
@@ -56,9 +57,8 @@ class KissConfig(StrictModel):
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
 
     def resolved(self, environment: str) -> dict[str, float]:
-        defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])
-        return {key: float(getattr(self, key) if getattr(self, key) is not None else defaults[key])
-                for key in ("max_range_m", "min_range_m", "voxel_size_m")}
+        """max_range_m, min_range_m, voxel_size_m with None replaced by the environment default."""
+        return environment_defaults(self, ENVIRONMENT_DEFAULTS, environment)
 
 
 class KissOdometryConfig(KissConfig):

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from locbench.environments import fit_environment
 from locbench.errors import LocalizerError
 from locbench.geometry import orthonormalize_pose, rotation_angle
 from locbench.protocols import FitContext, Localizer
@@ -42,13 +43,6 @@ from locbench_kiss.config import KissConfig
 STATE_VERSION = 1
 STATE_FILE = "kiss_state.json"
 GLOBAL_DIR = "global"
-
-
-def _environment(map_sequences: list[Sequence], context: FitContext) -> str:
-    """The dataset's environment; without a dataset in the context, the first map sequence's."""
-    if context.dataset is not None:
-        return context.environment
-    return map_sequences[0].environment if map_sequences else "outdoor"
 
 
 class KissLocalizer(Localizer):
@@ -69,7 +63,7 @@ class KissLocalizer(Localizer):
 
     # -- fitting and state --------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
-        self._params = self.config.resolved(_environment(map_sequences, context))
+        self._params = self.config.resolved(fit_environment(map_sequences, context))
         if self._global is None:
             self._global = self._make_global(context.registry)
         sub_dir = Path(context.work_dir) / GLOBAL_DIR

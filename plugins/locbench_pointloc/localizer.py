@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from locbench.environments import ENVIRONMENTS, fit_environment
 from locbench.errors import ConfigError, InvalidInputError, LocalizerError
 from locbench.protocols import FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence, validate_points
@@ -67,12 +68,12 @@ class PointLocLocalizer(Localizer):
 
     # -- fitting ---------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
+        environment = fit_environment(map_sequences, context)
         cfg = self.model_config.model_copy(update={
             "seed": self.model_config.seed + int(context.seed),
             "progress": self.model_config.progress and context.progress,
             "threads": context.threads or self.model_config.threads,
-            "environment": context.environment if context.environment in ("indoor", "outdoor")
-            else self.model_config.environment,
+            "environment": environment if environment in ENVIRONMENTS else self.model_config.environment,
         })
         device = context.device if context.device not in (None, "", "auto") else cfg.device
         self._device = device

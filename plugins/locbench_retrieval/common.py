@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from locbench.environments import place_radii
 from locbench.geometry import mean_quaternion, quaternion_to_rotation
 # kept for plugins written against 0.1 (the implementation lives in locbench.geometry):
 from locbench.geometry import yaw_rotation as yaw_rotation
@@ -62,14 +63,9 @@ def estimate_max_range(map_sequences: list, environment: str, *, percentile: flo
 
 
 def dataset_radii(context, environment: str) -> tuple[float, float, float]:
-    """(positive, negative, recall) radii in metres: the dataset's metadata when it has them,
-    else 10 / 25 / 25 m outdoors; indoors the recall radius (default 1 m) scales 10 / 25."""
-    meta = dict(getattr(getattr(context, "dataset", None), "metadata", None) or {})
-    default_recall = 25.0 if environment != "indoor" else 1.0
-    recall = float(meta.get("recall_radius_m", default_recall))
-    positive = float(meta.get("positive_radius_m", recall * 10.0 / 25.0))
-    negative = float(meta.get("negative_radius_m", recall))
-    return positive, negative, recall
+    """(positive, negative, recall) radii in metres of the fit context's dataset (`place_radii`):
+    its metadata's when it has them, else 10 / 25 / 25 m outdoors, 0.4 / 1 / 1 m indoors."""
+    return place_radii(getattr(getattr(context, "dataset", None), "metadata", None) or {}, environment)
 
 
 class RetrievalLocalizer(Localizer):

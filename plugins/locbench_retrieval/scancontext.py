@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from locbench.environments import fit_environment
 from locbench.errors import LocalizerError
 from locbench.protocols import Candidate, FitContext
 from locbench.types import PointCloud, Pose, Sequence, validate_points
@@ -117,8 +118,7 @@ class ScanContextLocalizer(RetrievalLocalizer):
     # -- fitting -------------------------------------------------------------------------------
     def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
         cfg = self.config
-        environment = context.environment if context.dataset is not None else (
-            map_sequences[0].environment if map_sequences else "outdoor")
+        environment = fit_environment(map_sequences, context)
         self.max_range_m = float(cfg.max_range_m or estimate_max_range(map_sequences, environment))
         descriptors, poses = [], []
         for seq in map_sequences:

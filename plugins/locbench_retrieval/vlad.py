@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from locbench.environments import fit_environment
 from locbench.errors import LocalizerError
 from locbench.protocols import Candidate, FitContext
 from locbench.types import PointCloud, Pose, Sequence, validate_points
@@ -126,8 +127,7 @@ class VladLocalizer(RetrievalLocalizer):
         self.seed = int(context.seed if cfg.seed is None else cfg.seed)
         torch.manual_seed(self.seed)
         rng = np.random.default_rng(self.seed)
-        environment = context.environment if context.dataset is not None else (
-            map_sequences[0].environment if map_sequences else "outdoor")
+        environment = fit_environment(map_sequences, context)
         positive_r, negative_r, recall_r = dataset_radii(context, environment)
         positive_r = cfg.positive_radius_m or positive_r
         negative_r = cfg.negative_radius_m or negative_r

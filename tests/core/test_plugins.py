@@ -38,6 +38,15 @@ def test_builtins_are_registered():
     assert info["baselines"].source == "builtin" and "mean-pose" in info["baselines"].localizers
 
 
+def test_simulated_worlds_register_from_sim_and_loaders_from_datasets():
+    loaded = load_plugins(autoload=False)
+    info = {p.name: p for p in loaded.plugins}
+    assert info["sim"].datasets == ["synthetic-town", "synthetic-room"]
+    assert info["datasets"].datasets == ["kitti", "oxford", "vreloc", "nclt", "folder"]
+    assert not loaded.registry.dataset("synthetic-town").takes_path
+    assert loaded.registry.dataset("kitti").takes_path
+
+
 def test_entry_point_plugin_is_loaded_with_its_distribution(tmp_path, monkeypatch):
     _install_fake_distribution(tmp_path, monkeypatch)
     loaded = load_plugins()

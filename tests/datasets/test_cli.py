@@ -1,9 +1,11 @@
-"""The `datasets` CLI sub-app (list, info --plot, generate)."""
+"""The `datasets` CLI sub-app (list, info --plot) and the `generate` command locbench.sim.cli adds
+to it when locbench.cli mounts the sub-apps."""
 
 import json
 
 from typer.testing import CliRunner
 
+from locbench.cli import app as main_app
 from locbench.datasets.cli import app
 from .dataset_writers import pose, random_scan, write_folder_sequence
 
@@ -34,17 +36,17 @@ def test_info_json_and_plot(tmp_path):
 
 
 def test_generate_quick_room_into_a_cache(tmp_path):
-    args = ["generate", "synthetic-room", "--size", "quick", "--out", str(tmp_path), "--no-progress"]
-    first = runner.invoke(app, args)
+    args = ["datasets", "generate", "synthetic-room", "--size", "quick", "--out", str(tmp_path), "--no-progress"]
+    first = runner.invoke(main_app, args)
     assert first.exit_code == 0, first.output
     report = json.loads(first.output)
     assert report["generated_now"] and report["scans"] == 18 * 16 and report["disk_mb"] > 1
-    second = json.loads(runner.invoke(app, args).output)
+    second = json.loads(runner.invoke(main_app, args).output)
     assert not second["generated_now"] and second["folder"] == report["folder"]
 
 
 def test_generate_rejects_loaders():
     from locbench.errors import UnknownNameError
 
-    result = runner.invoke(app, ["generate", "kitti"])
+    result = runner.invoke(main_app, ["datasets", "generate", "kitti"])
     assert isinstance(result.exception, UnknownNameError)
