@@ -7,6 +7,10 @@ Files written into the work directory:
 - `last.pt`: everything to resume (model, loss weights, optimizer, scheduler, epoch, best so far).
 - `metrics.csv`: one row per epoch; `tensorboard/` when tensorboard is installed.
 
+Structure: `train` = `_setup` (config resolution, seeding, model/optimizer, resume) ->
+per epoch `_train_epoch`, then on rank 0 `_finish_epoch` (`_validate`, model selection,
+`_save_model` / `_save_resume_state`) -> `_time_is_up`; `_Run` holds the state they share.
+
 Command line (also under `torchrun --nproc_per_node K`; gloo on CPU, nccl on CUDA):
     python -m pointloc.train --train train.npz [--val val.npz] --out DIR [--config cfg.yaml]
                              [--set key=value ...]
@@ -211,6 +215,50 @@ class _TensorBoard:
             self.writer.close()
 
 
+@dataclass
+class _Run:
+    """The state of one training run, shared by its phases (setup, epochs, validation, checkpoints).
+    Only rank 0 (of `world` processes) validates and writes files."""
+
+    config: PointLocConfig
+    device: torch.device
+    rank: int
+    world: int
+    train_set: ScanSet
+    val_set: ScanSet | None
+    normalizer: PoseNormalizer
+    t_targets: np.ndarray  # [M, 3] encoded translations of train_set
+    q_targets: np.ndarray  # [M, 3] log quaternions of train_set
+    net: nn.Module
+    loss_fn: PoseLoss
+    step_module: nn.Module  # _TrainStep, wrapped in DistributedDataParallel when world > 1
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LambdaLR
+    work_dir: Path
+    config_dict: dict[str, Any]
+    start_epoch: int = 0
+    best_epoch: int = -1
+    best_score: float | None = None
+    history: list[dict[str, Any]] = field(default_factory=list)
+    tensorboard: _TensorBoard | None = None
+    baseline: tuple[float, float] | None = None  # mean-pose (t m, r deg) on the validation split
+    pools: list[np.ndarray] = field(default_factory=list)
+    val_scans: list[np.ndarray] = field(default_factory=list)
+    steps_per_epoch: int = 0
+
+    @property
+    def last_path(self) -> Path:
+        return self.work_dir / "last.pt"
+
+    @property
+    def model_path(self) -> Path:
+        return self.work_dir / "model.pt"
+
+    @property
+    def csv_path(self) -> Path:
+        return self.work_dir / "metrics.csv"
+
+
 def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
           work_dir: str | Path, *, device: str | None = None, resume: bool = True,
           rank_weights_dir: str | Path | None = None) -> TrainResult:
@@ -221,7 +269,40 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
     `rank_weights_dir`: every rank also saves its final weights there (replica checks).
     """
     started = time.perf_counter()
-    work_dir = Path(work_dir)
+    run = _setup(config, train_set, val_set, Path(work_dir), device, resume)
+    config = run.config
+    progress = _progress(config, run.rank, config.epochs * run.steps_per_epoch,
+                         run.start_epoch * run.steps_per_epoch)
+    run.net.train()
+    for epoch in range(run.start_epoch, config.epochs):
+        epoch_start = time.perf_counter()
+        row = _train_epoch(run, epoch, progress)
+        if run.rank == 0:
+            _finish_epoch(run, epoch, row, epoch_start)
+        if _time_is_up(run, started) and epoch < config.epochs - 1:
+            if run.rank == 0:
+                logger.warning("pointloc: max_train_seconds %.0f s reached after epoch %d of %d",
+                               config.max_train_seconds, epoch + 1, config.epochs)
+                if not run.model_path.exists() or run.val_set is None:
+                    _save_model(run, epoch, None)
+                    run.best_epoch = epoch
+            break
+    progress.close()
+    run.tensorboard.close()
+    if rank_weights_dir is not None:
+        Path(rank_weights_dir).mkdir(parents=True, exist_ok=True)
+        torch.save(_unwrap(run.step_module).state_dict(), Path(rank_weights_dir) / f"rank{run.rank}.pt")
+    if run.world > 1:
+        dist.barrier()
+    return TrainResult(run.model_path, run.best_epoch, run.best_score, run.history,
+                       time.perf_counter() - started)
+
+
+# -- setup ------------------------------------------------------------------------------------
+def _setup(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None, work_dir: Path,
+           device: str | None, resume: bool) -> _Run:
+    """Resolve the config (auto radii, auto yaw augmentation), seed, build the model, loss,
+    optimizer and schedule, restore last.pt when resuming, and prepare the data of every epoch."""
     work_dir.mkdir(parents=True, exist_ok=True)
     rank, world = _distributed()
     if config.threads:
@@ -249,136 +330,154 @@ def train(config: PointLocConfig, train_set: ScanSet, val_set: ScanSet | None,
                                  lr=config.learning_rate, betas=tuple(config.adam_betas),
                                  weight_decay=config.weight_decay)
     scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _lr_factor(config))
-
-    start_epoch, best_epoch, best_score = 0, -1, None
-    last_path, model_path, csv_path = work_dir / "last.pt", work_dir / "model.pt", work_dir / "metrics.csv"
-    config_dict = config.model_dump(mode="json")
-    if resume and last_path.exists():
-        state = load_checkpoint(last_path)
-        if _comparable(state["config"]) == _comparable(config_dict):
-            step_module.load_state_dict(state["train_state"])
-            optimizer.load_state_dict(state["optimizer"])
-            scheduler.load_state_dict(state["scheduler"])
-            start_epoch, best_epoch, best_score = state["epoch"] + 1, state["best_epoch"], state["best_score"]
-            torch.set_rng_state(state["torch_rng"])
-            if rank == 0:
-                logger.info("resuming from %s at epoch %d", last_path, start_epoch)
-        elif rank == 0:
-            logger.warning("%s was written with another config; starting afresh", last_path)
+    run = _Run(config, dev, rank, world, train_set, val_set, normalizer, t_targets, q_targets, net,
+               loss_fn, step_module, optimizer, scheduler, work_dir, config.model_dump(mode="json"))
+    if resume and run.last_path.exists():
+        _restore(run)
     if world > 1:
-        step_module = nn.parallel.DistributedDataParallel(
+        run.step_module = nn.parallel.DistributedDataParallel(
             step_module, device_ids=[dev.index] if dev.type == "cuda" else None)
 
-    history = _read_history(csv_path, start_epoch) if rank == 0 else []
+    run.history = _read_history(run.csv_path, run.start_epoch) if rank == 0 else []
     if rank == 0:
-        _write_history(csv_path, history)
-    tensorboard = _TensorBoard(work_dir / "tensorboard", rank == 0)
-    baseline = mean_pose_errors(train_set.poses, val_set.poses) if val_set is not None else None
-    pools = _pools(train_set, config)
-    val_scans = list(val_set.points) if val_set is not None else []
+        _write_history(run.csv_path, run.history)
+    run.tensorboard = _TensorBoard(work_dir / "tensorboard", rank == 0)
+    run.baseline = mean_pose_errors(train_set.poses, val_set.poses) if val_set is not None else None
+    run.pools = _pools(train_set, config)
+    run.val_scans = list(val_set.points) if val_set is not None else []
 
     per_rank = len(train_set) // world
-    steps_per_epoch = sum(1 for s in range(0, per_rank, config.batch_size)
-                          if min(config.batch_size, per_rank - s) >= 2)
-    if steps_per_epoch == 0:
+    run.steps_per_epoch = sum(1 for s in range(0, per_rank, config.batch_size)
+                              if min(config.batch_size, per_rank - s) >= 2)
+    if run.steps_per_epoch == 0:
         raise PointLocInputError(f"{len(train_set)} training scans over {world} process(es) leave "
                                  "no batch of at least 2 scans (BatchNorm needs 2)")
-    progress = _progress(config, rank, config.epochs * steps_per_epoch, start_epoch * steps_per_epoch)
-    net.train()
-    for epoch in range(start_epoch, config.epochs):
-        epoch_start = time.perf_counter()
-        order = np.random.default_rng([config.seed, 1000 + epoch]).permutation(len(train_set))
-        mine = order[: per_rank * world][rank::world]
-        sums = np.zeros(3)
-        steps = 0
-        for start in range(0, len(mine), config.batch_size):
-            indices = mine[start:start + config.batch_size]
-            if len(indices) < 2:
-                continue  # BatchNorm cannot train on one sample
-            xyz, label_poses = _epoch_batch(pools, indices, config, epoch, train_set.poses)
-            x = torch.from_numpy(xyz).to(dev)
-            geometry = net.geometry(x)
-            if config.yaw_augmentation_deg > 0:
-                t_np, q_np = normalizer.encode(label_poses)
-            else:
-                t_np, q_np = t_targets[indices], q_targets[indices]
-            t_true = torch.from_numpy(t_np).to(dev)
-            q_true = torch.from_numpy(q_np).to(dev)
-            loss, parts = step_module(x, geometry, t_true, q_true)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            if config.grad_clip_norm:
-                nn.utils.clip_grad_norm_(step_module.parameters(), config.grad_clip_norm)
-            optimizer.step()
-            sums += [float(loss.detach()), float(parts[0]), float(parts[1])]
-            steps += 1
-            progress.update(1)
-            progress.set_postfix(epoch=epoch, loss=f"{float(loss.detach()):.3f}")
-        lr = optimizer.param_groups[0]["lr"]
-        scheduler.step()
-        if world > 1:
-            _average_buffers(net, world)
+    return run
 
-        row: dict[str, Any] = {"epoch": epoch, "train_loss": sums[0] / steps, "train_t_l1": sums[1] / steps,
-                               "train_q_l1": sums[2] / steps, "beta": float(loss_fn.beta.detach()),
-                               "gamma": float(loss_fn.gamma.detach()), "lr": lr}
-        if rank == 0:
-            last_epoch = epoch == config.epochs - 1
-            improved = False
-            if val_set is not None and ((epoch + 1) % config.validate_every == 0 or last_epoch):
-                poses = predict_scans(net, val_scans, normalizer, config, dev, max(config.batch_size, 8))
-                t_err, r_err = pose_errors(poses, val_set.poses)
-                median = config.selection_statistic == "median" or (
-                    config.selection_statistic == "auto" and config.environment == "indoor")
-                stat = np.median if median else np.mean
-                # Errors relative to the mean-pose yardstick, so metres and degrees weigh alike.
-                score = float(stat(t_err) / max(baseline[0], 1e-9) + stat(r_err) / max(baseline[1], 1e-9))
-                row.update(val_t_mean_m=float(t_err.mean()), val_t_median_m=float(np.median(t_err)),
-                           val_r_mean_deg=float(r_err.mean()), val_r_median_deg=float(np.median(r_err)),
-                           val_score=score)
-                improved = best_score is None or score < best_score
-            elif val_set is None:
-                improved = last_epoch
-            if improved:
-                best_epoch, best_score = epoch, row.get("val_score")
-                save_checkpoint(model_path, model_payload(net, config, normalizer, epoch=epoch,
-                                                          val_score=best_score))
-            row.update(best=int(improved), seconds=time.perf_counter() - epoch_start)
-            history.append(row)
-            _append_history(csv_path, row)
-            tensorboard.log(row)
-            if (epoch + 1) % config.checkpoint_every == 0 or last_epoch:
-                save_checkpoint(last_path, dict(
-                    config=config_dict, train_state=_unwrap(step_module).state_dict(),
-                    optimizer=optimizer.state_dict(), scheduler=scheduler.state_dict(), epoch=epoch,
-                    best_epoch=best_epoch, best_score=best_score, torch_rng=torch.get_rng_state(),
-                    normalizer=normalizer.to_dict()))
-            logger.info("epoch %d/%d loss %.4f%s (%.1f s)", epoch + 1, config.epochs, row["train_loss"],
-                        f" val t {row['val_t_mean_m']:.3f} m r {row['val_r_mean_deg']:.2f} deg"
-                        if "val_t_mean_m" in row else "", row["seconds"])
-        if config.max_train_seconds and time.perf_counter() - started > config.max_train_seconds:
-            stop = torch.tensor([1.0])
+
+def _restore(run: _Run) -> None:
+    """Continue from last.pt when it was written with a comparable config (else start afresh)."""
+    state = load_checkpoint(run.last_path)
+    if _comparable(state["config"]) == _comparable(run.config_dict):
+        run.step_module.load_state_dict(state["train_state"])
+        run.optimizer.load_state_dict(state["optimizer"])
+        run.scheduler.load_state_dict(state["scheduler"])
+        run.start_epoch = state["epoch"] + 1
+        run.best_epoch, run.best_score = state["best_epoch"], state["best_score"]
+        torch.set_rng_state(state["torch_rng"])
+        if run.rank == 0:
+            logger.info("resuming from %s at epoch %d", run.last_path, run.start_epoch)
+    elif run.rank == 0:
+        logger.warning("%s was written with another config; starting afresh", run.last_path)
+
+
+# -- one epoch --------------------------------------------------------------------------------
+def _train_epoch(run: _Run, epoch: int, progress) -> dict[str, Any]:
+    """One pass over this rank's shard of a seeded permutation of the training scans; steps the
+    schedule, averages BatchNorm statistics over ranks. Returns the epoch's training row."""
+    config, dev, net = run.config, run.device, run.net
+    order = np.random.default_rng([config.seed, 1000 + epoch]).permutation(len(run.train_set))
+    per_rank = len(run.train_set) // run.world
+    mine = order[: per_rank * run.world][run.rank::run.world]
+    sums = np.zeros(3)
+    steps = 0
+    for start in range(0, len(mine), config.batch_size):
+        indices = mine[start:start + config.batch_size]
+        if len(indices) < 2:
+            continue  # BatchNorm cannot train on one sample
+        xyz, label_poses = _epoch_batch(run.pools, indices, config, epoch, run.train_set.poses)
+        x = torch.from_numpy(xyz).to(dev)
+        geometry = net.geometry(x)
+        if config.yaw_augmentation_deg > 0:
+            t_np, q_np = run.normalizer.encode(label_poses)
         else:
-            stop = torch.tensor([0.0])
-        if world > 1:  # every rank stops together (rank 0's clock decides)
-            dist.broadcast(stop, src=0)
-        if stop.item() and epoch < config.epochs - 1:
-            if rank == 0:
-                logger.warning("pointloc: max_train_seconds %.0f s reached after epoch %d of %d",
-                               config.max_train_seconds, epoch + 1, config.epochs)
-                if not model_path.exists() or val_set is None:
-                    save_checkpoint(model_path, model_payload(net, config, normalizer, epoch=epoch,
-                                                              val_score=None))
-                    best_epoch = epoch
-            break
-    progress.close()
-    tensorboard.close()
-    if rank_weights_dir is not None:
-        Path(rank_weights_dir).mkdir(parents=True, exist_ok=True)
-        torch.save(_unwrap(step_module).state_dict(), Path(rank_weights_dir) / f"rank{rank}.pt")
-    if world > 1:
-        dist.barrier()
-    return TrainResult(model_path, best_epoch, best_score, history, time.perf_counter() - started)
+            t_np, q_np = run.t_targets[indices], run.q_targets[indices]
+        t_true = torch.from_numpy(t_np).to(dev)
+        q_true = torch.from_numpy(q_np).to(dev)
+        loss, parts = run.step_module(x, geometry, t_true, q_true)
+        run.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if config.grad_clip_norm:
+            nn.utils.clip_grad_norm_(run.step_module.parameters(), config.grad_clip_norm)
+        run.optimizer.step()
+        sums += [float(loss.detach()), float(parts[0]), float(parts[1])]
+        steps += 1
+        progress.update(1)
+        progress.set_postfix(epoch=epoch, loss=f"{float(loss.detach()):.3f}")
+    lr = run.optimizer.param_groups[0]["lr"]
+    run.scheduler.step()
+    if run.world > 1:
+        _average_buffers(net, run.world)
+    return {"epoch": epoch, "train_loss": sums[0] / steps, "train_t_l1": sums[1] / steps,
+            "train_q_l1": sums[2] / steps, "beta": float(run.loss_fn.beta.detach()),
+            "gamma": float(run.loss_fn.gamma.detach()), "lr": lr}
+
+
+# -- validation -------------------------------------------------------------------------------
+def _validate(run: _Run) -> dict[str, float]:
+    """Errors on the validation split and the selection score: the chosen statistic (median
+    indoors under 'auto', else mean) of t and r errors, each relative to the mean-pose yardstick,
+    summed (so metres and degrees weigh alike). Lower is better."""
+    config = run.config
+    poses = predict_scans(run.net, run.val_scans, run.normalizer, config, run.device, max(config.batch_size, 8))
+    t_err, r_err = pose_errors(poses, run.val_set.poses)
+    median = config.selection_statistic == "median" or (
+        config.selection_statistic == "auto" and config.environment == "indoor")
+    stat = np.median if median else np.mean
+    score = float(stat(t_err) / max(run.baseline[0], 1e-9) + stat(r_err) / max(run.baseline[1], 1e-9))
+    return {"val_t_mean_m": float(t_err.mean()), "val_t_median_m": float(np.median(t_err)),
+            "val_r_mean_deg": float(r_err.mean()), "val_r_median_deg": float(np.median(r_err)),
+            "val_score": score}
+
+
+# -- model selection and checkpoints (rank 0) -------------------------------------------------
+def _finish_epoch(run: _Run, epoch: int, row: dict[str, Any], epoch_start: float) -> None:
+    """Validate when due, keep the model when it is the best so far (the last epoch without
+    validation), record the row (history, metrics.csv, TensorBoard) and write last.pt when due."""
+    config = run.config
+    last_epoch = epoch == config.epochs - 1
+    improved = False
+    if run.val_set is not None and ((epoch + 1) % config.validate_every == 0 or last_epoch):
+        row.update(_validate(run))
+        improved = run.best_score is None or row["val_score"] < run.best_score
+    elif run.val_set is None:
+        improved = last_epoch
+    if improved:
+        run.best_epoch, run.best_score = epoch, row.get("val_score")
+        _save_model(run, epoch, run.best_score)
+    row.update(best=int(improved), seconds=time.perf_counter() - epoch_start)
+    run.history.append(row)
+    _append_history(run.csv_path, row)
+    run.tensorboard.log(row)
+    if (epoch + 1) % config.checkpoint_every == 0 or last_epoch:
+        _save_resume_state(run, epoch)
+    logger.info("epoch %d/%d loss %.4f%s (%.1f s)", epoch + 1, config.epochs, row["train_loss"],
+                f" val t {row['val_t_mean_m']:.3f} m r {row['val_r_mean_deg']:.2f} deg"
+                if "val_t_mean_m" in row else "", row["seconds"])
+
+
+def _save_model(run: _Run, epoch: int, val_score: float | None) -> None:
+    """model.pt: what a deployment ships (config, weights, normalizer, epoch, score)."""
+    save_checkpoint(run.model_path, model_payload(run.net, run.config, run.normalizer, epoch=epoch,
+                                                  val_score=val_score))
+
+
+def _save_resume_state(run: _Run, epoch: int) -> None:
+    """last.pt: everything `_restore` needs to continue after `epoch`."""
+    save_checkpoint(run.last_path, dict(
+        config=run.config_dict, train_state=_unwrap(run.step_module).state_dict(),
+        optimizer=run.optimizer.state_dict(), scheduler=run.scheduler.state_dict(), epoch=epoch,
+        best_epoch=run.best_epoch, best_score=run.best_score, torch_rng=torch.get_rng_state(),
+        normalizer=run.normalizer.to_dict()))
+
+
+def _time_is_up(run: _Run, started: float) -> bool:
+    """max_train_seconds passed since `started`; under DDP rank 0's clock decides for all ranks."""
+    limit = run.config.max_train_seconds
+    stop = torch.tensor([1.0 if limit and time.perf_counter() - started > limit else 0.0])
+    if run.world > 1:
+        dist.broadcast(stop, src=0)
+    return bool(stop.item())
 
 
 def _average_buffers(net: nn.Module, world: int) -> None:

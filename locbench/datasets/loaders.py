@@ -11,18 +11,15 @@ from locbench.types import Dataset
 
 
 def _functions() -> dict[str, Any]:
+    """Loader name -> function (imported on first use: `locbench --help` does not load them)."""
     from locbench.datasets.folder import load_folder
+    from locbench.datasets.kitti import load_kitti
+    from locbench.datasets.nclt import load_nclt
+    from locbench.datasets.oxford import load_oxford
+    from locbench.datasets.vreloc import load_vreloc
 
-    table: dict[str, Any] = {"folder": load_folder}
-    try:
-        from locbench.datasets.kitti import load_kitti
-        from locbench.datasets.nclt import load_nclt
-        from locbench.datasets.oxford import load_oxford
-        from locbench.datasets.vreloc import load_vreloc
-    except ImportError:  # loaders still being written
-        return table
-    table.update(kitti=load_kitti, oxford=load_oxford, vreloc=load_vreloc, nclt=load_nclt)
-    return table
+    return {"folder": load_folder, "kitti": load_kitti, "oxford": load_oxford, "vreloc": load_vreloc,
+            "nclt": load_nclt}
 
 
 def open_loader(kind: str, options: DatasetOptions) -> Dataset:

@@ -133,12 +133,9 @@ def scale_command(
     for name in names:  # unknown names fail before any data is generated
         registry.localizer(name)
     if threads is not None:
-        try:
-            from locbench.runner import apply_threads
-        except ImportError:
-            apply_threads = None
-        if apply_threads is not None:
-            apply_threads(threads)
+        from locbench.runner import apply_threads
+
+        apply_threads(threads)
     data = registry.open_dataset(dataset, DatasetOptions(size="quick" if quick else "default", seed=seed,
                                                          params=_parse_options(dataset_option)))
     result = run_scaling_study(data, names, registry, options=options, method_configs=method_configs,

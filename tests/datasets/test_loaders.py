@@ -253,3 +253,14 @@ def test_nclt_truncated_scan(tmp_path):
     path.write_bytes(path.read_bytes()[:-1])
     with pytest.raises(DatasetError, match=r"1100000\.bin, frame 1: size 23 bytes"):
         load_nclt(tmp_path).sequences["2012-01-22"][1]
+
+
+def test_every_loader_is_dispatched_and_an_unknown_one_is_named():
+    from locbench.datasets.loaders import open_loader
+    from locbench.errors import ConfigError
+    from locbench.registry import DatasetOptions
+
+    with pytest.raises(ConfigError, match="loaders: folder, kitti, nclt, oxford, vreloc"):
+        open_loader("lidar-x", DatasetOptions())
+    with pytest.raises(ConfigError, match=r"unknown keys \['nope'\]"):
+        open_loader("nclt", DatasetOptions(params={"nope": 1}))
