@@ -143,14 +143,10 @@ def rotation_angle(rotation: np.ndarray) -> float:
 
 # -- projection and means ---------------------------------------------------------------------
 def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
-    """The rotation closest to a 3x3 matrix in the Frobenius norm: U V^T of its SVD, with the last
-    column of U negated when that would be a reflection (det < 0)."""
+    """The rotation closest to a 3x3 matrix in the Frobenius norm: U diag(1, 1, det(U V^T)) V^T of
+    its SVD M = U S V^T (the last factor turns a reflection into a proper rotation)."""
     u, _, vt = np.linalg.svd(np.asarray(matrix, dtype=np.float64))
-    rotation = u @ vt
-    if np.linalg.det(rotation) < 0:
-        u[:, -1] *= -1
-        rotation = u @ vt
-    return rotation
+    return u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
 
 
 def orthonormalize_pose(matrix: np.ndarray) -> np.ndarray:
