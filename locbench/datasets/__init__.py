@@ -1,4 +1,5 @@
-"""Dataset loaders (kitti, oxford, vreloc, nclt, folder), simulated worlds, splits, preprocessing.
+"""Dataset loaders (kitti, oxford, vreloc, nclt, folder), splits, preprocessing. The simulated
+worlds live in locbench.sim, which builds on this package (never the reverse).
 
 Importing this package is cheap (numpy only); loaders import what they need when called.
 """
