@@ -65,9 +65,9 @@ class FitContext:
     def environment_for(self, map_sequences: list[Sequence]) -> str:
         """The dataset's environment; without dataset metadata (a hand-built context), the first
         map sequence's."""
-        if self.metadata.get("environment"):
-            return str(self.metadata["environment"])
-        return map_sequences[0].environment if map_sequences else "outdoor"
+        from locbench.environments import fit_environment
+
+        return fit_environment(map_sequences, self.metadata)
 
 
 class Localizer(abc.ABC):

@@ -9,7 +9,7 @@ from locbench.datasets.nclt import load_nclt
 from locbench.datasets.oxford import decode_velodyne_png, load_oxford
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
-from locbench.types import rotation_to_quaternion
+from locbench.geometry import rotation_to_quaternion
 from .dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
 
 
@@ -134,7 +134,7 @@ def test_oxford_interpolates_ins_and_applies_extrinsics(tmp_path):
 def test_oxford_default_extrinsics_and_block_layout(tmp_path):
     _write_oxford(tmp_path)
     ds = load_oxford(tmp_path)
-    from locbench.datasets.common import xyzrpy_to_matrix
+    from locbench.geometry import xyzrpy_to_matrix
     from locbench.datasets.oxford import INS_EXTRINSICS, VELODYNE_LEFT_EXTRINSICS
 
     t_ins_velo = np.linalg.inv(xyzrpy_to_matrix(INS_EXTRINSICS)) @ xyzrpy_to_matrix(VELODYNE_LEFT_EXTRINSICS)
@@ -253,3 +253,14 @@ def test_nclt_truncated_scan(tmp_path):
     path.write_bytes(path.read_bytes()[:-1])
     with pytest.raises(DatasetError, match=r"1100000\.bin, frame 1: size 23 bytes"):
         load_nclt(tmp_path).sequences["2012-01-22"][1]
+
+
+def test_every_loader_is_dispatched_and_an_unknown_one_is_named():
+    from locbench.datasets.loaders import open_loader
+    from locbench.errors import ConfigError
+    from locbench.registry import DatasetOptions
+
+    with pytest.raises(ConfigError, match="loaders: folder, kitti, nclt, oxford, vreloc"):
+        open_loader("lidar-x", DatasetOptions())
+    with pytest.raises(ConfigError, match=r"unknown keys \['nope'\]"):
+        open_loader("nclt", DatasetOptions(params={"nope": 1}))
