@@ -4,7 +4,7 @@ prints scale.json (query latency and storage per size, log-log slopes, complexit
 Learned methods are fitted with a short training budget (`FAST_FIT`, applied only to the config
 keys a method has): the study measures time and storage against map size, not accuracy.
 Maps larger than the quick town's map split are extended with tiled copies (see
-locbench/reports/scale.py); pass `--dataset-option traversals=N` for real extra drives instead.
+locbench/studies/scale.py); pass `--dataset-option traversals=N` for real extra drives instead.
 
 Usage: nice .venv/bin/python benchmarks/scaling.py [--methods mean-pose,scancontext,vlad]
        [--sizes 250,500,1000,2000] [--queries 8] [--repeats 3] [--out runs/scale-bench]
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from locbench.plugins import get_registry
     from locbench.registry import DatasetOptions
-    from locbench.reports.scale import ScaleOptions, run_scaling_study, write_scale_outputs
+    from locbench.studies.scale import ScaleOptions, run_scaling_study, write_scale_outputs
 
     registry = get_registry()
     methods = ([m.strip() for m in args.methods.split(",") if m.strip()] if args.methods

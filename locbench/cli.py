@@ -163,6 +163,13 @@ def run(
     except KeyboardInterrupt:
         typer.echo("Interrupted: results written so far are kept; continue with --resume RUN_DIR.", err=True)
         raise typer.Exit(130) from None
+    if run_config.reports:
+        from locbench.reports import write_reports
+
+        try:
+            write_reports(outcome.run_dir)
+        except Exception as exc:  # a report failure never loses the results
+            console.print(f"reports: FAILED ({type(exc).__name__}: {exc}); results.json is intact")
     _print_tables(outcome.run_dir, console)
     console.print(f"\nRun folder: {outcome.run_dir}")
     failed = {m: r for m, r in outcome.results["methods"].items() if r.get("status") != "ok"}
@@ -346,10 +353,12 @@ def _mount_subcommands() -> None:
     from locbench.datasets.cli import app as datasets_app
     from locbench.reports.cli import register as register_reports
     from locbench.sim.cli import register as register_generate
+    from locbench.studies.cli import register as register_studies
 
     register_generate(datasets_app)
     app.add_typer(datasets_app, name="datasets", help="List, inspect and generate datasets.")
     register_reports(app)
+    register_studies(app)
 
 
 _mount_subcommands()

@@ -28,7 +28,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from locbench.errors import ResultsError
-from locbench.types import rotation_to_quaternion
+from locbench.geometry import quaternion_to_rotation, rotation_to_quaternion
 
 SCHEMA_VERSION = 1
 FRAME_COLUMNS = ("frame", "timestamp", "status", "reason", "latency_ms", "translation_error_m",
@@ -139,7 +139,7 @@ def _pose_columns(m: np.ndarray | None) -> list[str]:
 def _columns_pose(values: list[str]) -> np.ndarray | None:
     if not values[0]:
         return None
-    from locbench.types import quaternion_to_rotation
+
 
     t = np.array([float(v) for v in values[:3]])
     q = np.array([float(v) for v in values[3:7]])

@@ -35,7 +35,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from locbench.datasets.common import euler_to_rotation
+from locbench.geometry import euler_to_rotation
 from locbench.errors import LocalizerError, LocbenchError
 from locbench.protocols import Candidate, Localizer
 from locbench.types import Dataset, PointCloud, Pose, Sequence, Splits, pose_problem

@@ -149,7 +149,7 @@ def latency_scale(baseline: RunResults, current: RunResults) -> tuple[float | No
     """Factor that turns the current run's latencies into baseline-machine terms, and the rule."""
     b, c = baseline.calibration, current.calibration
     if b and c and b.get("workload") == c.get("workload"):
-        from locbench.reports.calibration import calibration_seconds
+        from locbench.runner.calibration import calibration_seconds
 
         b_s, c_s = calibration_seconds(b), calibration_seconds(c)
         factor = b_s / c_s

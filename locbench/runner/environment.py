@@ -103,12 +103,9 @@ def build_manifest(config: RunConfig, threads: int, plugins: list | None = None)
         "plugins": [{"name": p.name, "source": p.source, "distribution": p.distribution, "version": p.version,
                      "localizers": p.localizers} for p in (plugins or [])],
     }
-    try:
-        from locbench.reports.calibration import calibration_workload
+    from locbench.runner.calibration import calibration_workload
 
-        manifest["calibration"] = calibration_workload()
-    except ImportError:
-        pass
+    manifest["calibration"] = calibration_workload()
     return manifest
 
 

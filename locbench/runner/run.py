@@ -137,7 +137,8 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
 
     Bad method names and configs, and a dataset that cannot be opened, fail before the run folder
     is created. With resume=True and an existing out_dir, finished (method, sequence) pairs are kept
-    and only the rest is computed; a changed configuration is refused."""
+    and only the rest is computed; a changed configuration is refused. The reports (tables, plots)
+    are rendered from the folder by `locbench.reports.write_reports`, as `locbench run` does."""
     say = echo or (lambda msg: log.info(msg))
     entries = config.method_entries()
     for e in entries:
@@ -174,13 +175,6 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
 
     results = builder.write()
     _finish_calibration(run_dir / "manifest.json")
-    if config.reports:
-        from locbench.reports import write_reports
-
-        try:
-            write_reports(run_dir)
-        except Exception as exc:  # a report failure never loses the results
-            say(f"reports: FAILED ({type(exc).__name__}: {exc}); results.json is intact")
     return RunOutcome(run_dir, results)
 
 
@@ -284,7 +278,7 @@ def _too_many_failures(folder: RunFolder, config: RunConfig, dataset: Dataset, q
 
 def _finish_calibration(manifest_path: Path) -> None:
     """Time the calibration workload again at the end, so latency gates see load during the run."""
-    from locbench.reports.calibration import finish_calibration
+    from locbench.runner.calibration import finish_calibration
 
     manifest = read_json(manifest_path)
     if "calibration" in manifest:

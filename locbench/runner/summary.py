@@ -11,17 +11,15 @@ from typing import Any
 
 import numpy as np
 
+from locbench.environments import recall_radius_m
 from locbench.metrics import place_recognition_recall, sequence_stats
 from locbench.results import FrameRecord, RunFolder, read_json
 from locbench.runner.config import MethodEntry, RunConfig
 from locbench.types import Dataset, Sequence
 
-DEFAULT_RECALL_RADIUS_M = {"outdoor": 25.0, "indoor": 1.0}  # place recognition, when a dataset names none
-
-
 def recall_radius(dataset: Dataset) -> float:
     """The place-recognition radius of a dataset (m): its metadata's, else by environment."""
-    return float(dataset.metadata.get("recall_radius_m", DEFAULT_RECALL_RADIUS_M.get(dataset.environment, 25.0)))
+    return recall_radius_m(dataset.metadata, dataset.environment)
 
 
 def stats_from_records(records: list[FrameRecord], *, config: RunConfig, environment: str, sequential: bool,

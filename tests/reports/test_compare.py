@@ -153,7 +153,7 @@ def test_parse_percent():
 
 
 def test_calibration_records_a_named_positive_time():
-    from locbench.reports.calibration import CALIBRATION_WORKLOAD, calibration_workload
+    from locbench.runner.calibration import CALIBRATION_WORKLOAD, calibration_workload
 
     record = calibration_workload(repeats=2)
     assert record["workload"] == CALIBRATION_WORKLOAD

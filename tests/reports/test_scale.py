@@ -11,7 +11,7 @@ from locbench.config import StrictModel
 from locbench.errors import LocalizerError, UnknownNameError
 from locbench.protocols import Localizer
 from locbench.registry import Registry
-from locbench.reports.scale import (ScaleOptions, classify_growth, map_of_size, run_scaling_study,
+from locbench.studies.scale import (ScaleOptions, classify_growth, map_of_size, run_scaling_study,
                                     write_scale_outputs)
 from locbench.types import Dataset, Pose, Sequence, Splits
 

@@ -200,7 +200,7 @@ def run_scaling_study(dataset: Dataset, methods: list[str], registry: Registry, 
                for name, spec in specs.items()}
     say = echo or (lambda _msg: None)
     clouds, query_seq = query_scans(dataset, options.queries)
-    from locbench.reports.calibration import calibration_workload
+    from locbench.runner.calibration import calibration_workload
 
     result: dict[str, Any] = {
         "scale_version": SCALE_VERSION, "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),

@@ -1,0 +1,1 @@
+"""Measurements beyond one run: the map-size scaling study (`locbench scale`)."""
