@@ -160,21 +160,33 @@ class RunFolder:
     def results_path(self) -> Path:
         return self.root / "results.json"
 
-    def frames_path(self, method: str, sequence: str) -> Path:
-        return self.root / "frames" / safe_name(method) / f"{safe_name(sequence)}.csv"
+    @staticmethod
+    def _unit(method: str, seed: int | None) -> Path:
+        """The folder part of a method's files: `<method>`, or `<method>/seed-<s>` in a run of
+        several seeds."""
+        return Path(safe_name(method)) / f"seed-{int(seed)}" if seed is not None else Path(safe_name(method))
 
-    def candidates_path(self, method: str, sequence: str) -> Path:
-        return self.root / "frames" / safe_name(method) / f"{safe_name(sequence)}.candidates.npz"
+    def frames_path(self, method: str, sequence: str, seed: int | None = None) -> Path:
+        return self.root / "frames" / self._unit(method, seed) / f"{safe_name(sequence)}.csv"
 
-    def method_path(self, method: str) -> Path:
-        return self.root / "methods" / f"{safe_name(method)}.json"
+    def candidates_path(self, method: str, sequence: str, seed: int | None = None) -> Path:
+        return self.root / "frames" / self._unit(method, seed) / f"{safe_name(sequence)}.candidates.npz"
 
-    def poses_path(self, method: str, sequence: str, fmt: str) -> Path:
-        return self.root / "poses" / safe_name(method) / f"{safe_name(sequence)}.{fmt}.txt"
+    def method_path(self, method: str, seed: int | None = None) -> Path:
+        if seed is None:
+            return self.root / "methods" / f"{safe_name(method)}.json"
+        return self.root / "methods" / self._unit(method, seed).with_suffix(".json")
 
-    def heartbeat_path(self, method: str) -> Path:
+    def poses_path(self, method: str, sequence: str, fmt: str, seed: int | None = None) -> Path:
+        """`poses/<method>[/seed-<s>]/<method>.<sequence>.<fmt>.txt`: the file name says the method,
+        so evo's legends do (`evo_traj tum poses/*/*.tum.txt`)."""
+        return (self.root / "poses" / self._unit(method, seed)
+                / f"{safe_name(method)}.{safe_name(sequence)}.{fmt}.txt")
+
+    def heartbeat_path(self, method: str, seed: int | None = None) -> Path:
         """Touched per frame by an isolated method's process (the parent's watchdog reads it)."""
-        return self.root / "methods" / f".{safe_name(method)}.heartbeat"
+        suffix = f".seed-{int(seed)}" if seed is not None else ""
+        return self.root / "methods" / f".{safe_name(method)}{suffix}.heartbeat"
 
     def remove_temporaries(self) -> list[Path]:
         """Delete the `.NAME.XXXX.tmp` files of atomic writes that a killed process left behind."""
@@ -185,7 +197,7 @@ class RunFolder:
 
     # -- per (method, sequence) ---------------------------------------------------------------
     def write_sequence(self, method: str, sequence: str, records: list[FrameRecord],
-                       extra_poses: dict[str, np.ndarray] | None = None) -> None:
+                       extra_poses: dict[str, np.ndarray] | None = None, seed: int | None = None) -> None:
         """Write the frames CSV, candidates and pose files of one (method, sequence); the CSV last,
         since its presence marks the pair as done."""
         diag_keys = sorted({k for r in records for k in r.diagnostics})
@@ -195,12 +207,12 @@ class RunFolder:
             arrays["present"] = np.array([r.candidates is not None for r in records])
             buf = io.BytesIO()
             np.savez_compressed(buf, **arrays)
-            atomic_write_bytes(self.candidates_path(method, sequence), buf.getvalue())
+            atomic_write_bytes(self.candidates_path(method, sequence, seed), buf.getvalue())
         est = [r.est for r in records]
-        self._write_poses(method, sequence, [r.timestamp for r in records], est)
+        self._write_poses(method, sequence, [r.timestamp for r in records], est, seed)
         for label, poses in (extra_poses or {}).items():
             self._write_poses(f"{method}", f"{sequence}.{label}", [r.timestamp for r in records],
-                              list(np.asarray(poses)))
+                              list(np.asarray(poses)), seed)
         gt = [r.gt for r in records]
         if all(g is not None for g in gt):
             self._write_poses("groundtruth", sequence, [r.timestamp for r in records], gt)
@@ -218,10 +230,10 @@ class RunFolder:
                              repr(float(r.latency_ms)), t_err, r_err,
                              *_pose_columns(r.est if r.ok else None), *_pose_columns(r.gt),
                              *[r.diagnostics.get(k, "") for k in diag_keys]])
-        atomic_write_text(self.frames_path(method, sequence), out.getvalue())
+        atomic_write_text(self.frames_path(method, sequence, seed), out.getvalue())
 
     def _write_poses(self, method: str, sequence: str, timestamps: list[float],
-                     poses: list[np.ndarray | None]) -> None:
+                     poses: list[np.ndarray | None], seed: int | None = None) -> None:
         kitti, tum = io.StringIO(), io.StringIO()
         for t, m in zip(timestamps, poses):
             if m is None:
@@ -230,14 +242,14 @@ class RunFolder:
             q = rotation_to_quaternion(np.asarray(m)[:3, :3])
             x, y, z = np.asarray(m)[:3, 3]
             tum.write(f"{t:.9f} {x:.9f} {y:.9f} {z:.9f} {q[1]:.9f} {q[2]:.9f} {q[3]:.9f} {q[0]:.9f}\n")
-        atomic_write_text(self.poses_path(method, sequence, "kitti"), kitti.getvalue())
-        atomic_write_text(self.poses_path(method, sequence, "tum"), tum.getvalue())
+        atomic_write_text(self.poses_path(method, sequence, "kitti", seed), kitti.getvalue())
+        atomic_write_text(self.poses_path(method, sequence, "tum", seed), tum.getvalue())
 
-    def has_sequence(self, method: str, sequence: str) -> bool:
-        return self.frames_path(method, sequence).is_file()
+    def has_sequence(self, method: str, sequence: str, seed: int | None = None) -> bool:
+        return self.frames_path(method, sequence, seed).is_file()
 
-    def read_sequence(self, method: str, sequence: str) -> list[FrameRecord]:
-        path = self.frames_path(method, sequence)
+    def read_sequence(self, method: str, sequence: str, seed: int | None = None) -> list[FrameRecord]:
+        path = self.frames_path(method, sequence, seed)
         try:
             text = path.read_text()
         except FileNotFoundError:
@@ -248,7 +260,7 @@ class RunFolder:
         header = rows[0]
         diag_keys = header[len(FRAME_COLUMNS):]
         candidates: dict[int, np.ndarray] = {}
-        cpath = self.candidates_path(method, sequence)
+        cpath = self.candidates_path(method, sequence, seed)
         if cpath.is_file():
             with np.load(cpath) as data:
                 present = data["present"]
@@ -267,11 +279,11 @@ class RunFolder:
         return records
 
     # -- per method ---------------------------------------------------------------------------
-    def write_method(self, method: str, record: dict) -> None:
-        write_json(self.method_path(method), record)
+    def write_method(self, method: str, record: dict, seed: int | None = None) -> None:
+        write_json(self.method_path(method, seed), record)
 
-    def read_method(self, method: str) -> dict | None:
-        path = self.method_path(method)
+    def read_method(self, method: str, seed: int | None = None) -> dict | None:
+        path = self.method_path(method, seed)
         return read_json(path) if path.is_file() else None
 
     # -- results.json -------------------------------------------------------------------------

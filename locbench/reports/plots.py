@@ -54,7 +54,7 @@ def _estimated_xy(run: RunResults, method: str, sequence: str) -> np.ndarray | N
 
 
 def _ground_truth_xy(run: RunResults, sequence: str) -> np.ndarray | None:
-    gt_path = run.path / "poses" / "groundtruth" / f"{file_stem(sequence)}.kitti.txt"
+    gt_path = run.poses_path("groundtruth", sequence, "kitti")
     if gt_path.exists():
         return read_kitti_poses(gt_path)[:, :2, 3]
     for method in run.methods:

@@ -112,7 +112,7 @@ class RunResults:
         return self.path / "frames" / file_stem(method) / f"{file_stem(sequence)}.csv"
 
     def poses_path(self, method: str, sequence: str, fmt: str = "kitti") -> Path:
-        return self.path / "poses" / file_stem(method) / f"{file_stem(sequence)}.{fmt}.txt"
+        return self.path / "poses" / file_stem(method) / f"{file_stem(method)}.{file_stem(sequence)}.{fmt}.txt"
 
     @property
     def reports_dir(self) -> Path:

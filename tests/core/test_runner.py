@@ -108,13 +108,13 @@ def test_run_writes_the_documented_folder(tmp_path, registry):
     oracle = results["methods"]["oracle"]["summary"]
     assert oracle["failed_frames"] == 2 and oracle["failure_reasons"] == {"LocalizerError": 2}
     run = tmp_path / "run"
-    for path in ("config.yaml", "manifest.json", "frames/oracle/query.csv", "poses/oracle/query.kitti.txt",
-                 "poses/oracle/query.tum.txt", "poses/groundtruth/query.kitti.txt", "methods/oracle.json"):
+    for path in ("config.yaml", "manifest.json", "frames/oracle/query.csv", "poses/oracle/oracle.query.kitti.txt",
+                 "poses/oracle/oracle.query.tum.txt", "poses/groundtruth/groundtruth.query.kitti.txt", "methods/oracle.json"):
         assert (run / path).is_file(), path
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["seed"] == 0 and manifest["threads"] >= 1 and "numpy" in manifest["versions"]
     # The KITTI pose file has one 12-number row per successful frame.
-    rows = (run / "poses/oracle/query.kitti.txt").read_text().splitlines()
+    rows = (run / "poses/oracle/oracle.query.kitti.txt").read_text().splitlines()
     assert len(rows) == 8 - 1 and len(rows[0].split()) == 12
 
 

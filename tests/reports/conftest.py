@@ -71,7 +71,7 @@ def write_run(root: Path, methods: dict | None = None, *, sequences=("full6", "t
         poses[:, :3, 3] = gt_by_seq[seq]
         stem = seq.replace("/", "__")
         (root / "poses" / "groundtruth").mkdir(parents=True, exist_ok=True)
-        np.savetxt(root / "poses" / "groundtruth" / f"{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
+        np.savetxt(root / "poses" / "groundtruth" / f"groundtruth.{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
     for m_name, spec in methods.items():
         failed_method = m_name in failed_methods
         entry = {"localizer": spec.get("localizer", m_name), "sequential": spec.get("sequential", False),
@@ -112,7 +112,7 @@ def write_run(root: Path, methods: dict | None = None, *, sequences=("full6", "t
                 poses = np.tile(np.eye(4), (int(ok.sum()), 1, 1))
                 poses[:, :3, 3] = est[ok]
                 (root / "poses" / m_name).mkdir(parents=True, exist_ok=True)
-                np.savetxt(root / "poses" / m_name / f"{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
+                np.savetxt(root / "poses" / m_name / f"{m_name}.{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
                 all_t.append(t), all_r.append(r), all_lat.append(lat), all_ok.append(ok)
             entry["summary"] = _stats(np.concatenate(all_t), np.concatenate(all_r), np.concatenate(all_lat),
                                       np.concatenate(all_ok), spec.get("retrieval", False),

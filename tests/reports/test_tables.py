@@ -115,7 +115,7 @@ def test_rpe_table_lists_sequential_methods_only(run_dir):
 
 
 def test_a_corrupt_pose_file_skips_plots_but_writes_the_tables(run_dir):
-    (run_dir / "poses" / "groundtruth" / "full6.kitti.txt").write_text("1 2 3 4 5\n")
+    (run_dir / "poses" / "groundtruth" / "groundtruth.full6.kitti.txt").write_text("1 2 3 4 5\n")
     with pytest.warns(UserWarning, match="plots skipped"):
         paths = write_reports(run_dir)
     assert paths["markdown"].is_file() and "kiss" in paths["markdown"].read_text()
