@@ -123,6 +123,8 @@ def run(
                                               help="Every K-th frame of each sequence is a query."),
     seed: Optional[int] = typer.Option(None, "--seed", show_default="0",
                                        help="Seed of the dataset generator and of every fit."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="Fit and run every method once per seed, e.g. "
+                                        "0,1,2: results per seed and their mean with a 95 % interval."),
     threads: Optional[int] = typer.Option(None, "--threads", show_default="all cores",
                                           help="Threads for every method."),
     device: Optional[str] = typer.Option(None, "--device", show_default="auto", help="auto, cpu or cuda."),
@@ -143,6 +145,11 @@ def run(
     overrides = _overrides(dataset=dataset, quick=quick, seed=seed, threads=threads, device=device,
                            max_frames=max_frames, map_=map_, val=val, query=query, query_every=query_every,
                            no_cache=no_cache)
+    if seeds is not None:
+        try:
+            overrides["seeds"] = [int(s) for s in _split_list(seeds) or []]
+        except ValueError:
+            raise ConfigError(f"--seeds: expected comma-separated integers such as 0,1,2, got {seeds!r}") from None
     run_config = load_run_config(config, overrides)
     names = _method_names(methods)
 

@@ -65,7 +65,8 @@ class RunConfig(StrictModel):
     dataset_options: dict[str, Any] = Field(default_factory=dict)
     splits: SplitOverrides = Field(default_factory=SplitOverrides)
     methods: list[str | MethodEntry] = Field(default_factory=lambda: ["mean-pose"])
-    seed: int = 0
+    seed: int = 0  # the dataset's seed (simulated worlds), and the fit seed when `seeds` is not given
+    seeds: list[int] | None = Field(default=None, min_length=1)  # fit and run every method once per seed
     threads: int | None = Field(default=None, ge=1)  # None: all cores
     device: str = "auto"
     warmup_frames: int = Field(default=2, ge=0)
@@ -83,6 +84,27 @@ class RunConfig(StrictModel):
     # built-in or an entry-point plugin), in-process otherwise (then memory is marked shared).
     isolate: bool | Literal["auto"] = "auto"
     reports: bool = True
+
+    @field_validator("seeds")
+    @classmethod
+    def _unique_seeds(cls, value: list[int] | None) -> list[int] | None:
+        if value is not None and len(set(value)) != len(value):
+            raise ValueError(f"seeds must be distinct, got {value}")
+        return value
+
+    @property
+    def fit_seeds(self) -> list[int]:
+        """The seeds every method is fitted with: `seeds`, else [`seed`]."""
+        return list(self.seeds) if self.seeds else [self.seed]
+
+    @property
+    def seed_units(self) -> list[int | None]:
+        """How results are kept: one unit per seed with several seeds (their files under
+        seed-<s>/), else the single unit None (the plain layout)."""
+        return list(self.seeds) if self.seeds and len(self.seeds) > 1 else [None]
+
+    def fit_seed(self, unit: int | None) -> int:
+        return unit if unit is not None else self.fit_seeds[0]
 
     def method_entries(self) -> list[MethodEntry]:
         entries = [MethodEntry(name=check_method_name(m, "method")) if isinstance(m, str) else m

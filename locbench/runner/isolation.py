@@ -12,7 +12,6 @@ import multiprocessing
 import signal
 import time
 from pathlib import Path
-from typing import Callable
 
 from locbench.results import RunFolder
 
@@ -54,7 +53,8 @@ def _die_with_parent() -> None:
         pass
 
 
-def _worker(config_json: str, method: str, run_dir: str, resume: bool, progress: bool, heartbeat: str) -> None:
+def _worker(config_json: str, method: str, seed: int | None, run_dir: str, resume: bool, progress: bool,
+            heartbeat: str) -> None:
     """Child-process body: rebuild the registry and dataset, run the one method."""
     from locbench.plugins import load_plugins
     from locbench.runner.config import RunConfig
@@ -69,20 +69,19 @@ def _worker(config_json: str, method: str, run_dir: str, resume: bool, progress:
     dataset, queries = prepare_dataset(config, registry, progress=False)
     run_method(config, entry, dataset, queries, RunFolder(Path(run_dir)), registry=registry, resume=resume,
                progress=progress, say=lambda msg: print(msg, flush=True), beat=beat,
-               isolated=True)
+               isolated=True, seed=seed)
 
 
-def run_isolated(config_json: str, method: str, folder: RunFolder, *, resume: bool, progress: bool,
-                 frame_timeout_s: float | None, fit_timeout_s: float | None,
-                 say: Callable[[str], None]) -> str | None:
-    """Run one method in a fresh process. Returns None when it finished (ok or failed by its own
-    record), else the reason it was killed or died; the caller records that."""
-    heartbeat = folder.heartbeat_path(method)
+def run_isolated(config_json: str, method: str, seed: int | None, folder: RunFolder, *, resume: bool,
+                 progress: bool, frame_timeout_s: float | None, fit_timeout_s: float | None) -> str | None:
+    """Run one method (one seed unit of it) in a fresh process. Returns None when it finished (ok
+    or failed by its own record), else the reason it was killed or died; the caller records that."""
+    heartbeat = folder.heartbeat_path(method, seed)
     heartbeat.parent.mkdir(parents=True, exist_ok=True)
     heartbeat.unlink(missing_ok=True)
     ctx = multiprocessing.get_context("spawn")
     child = ctx.Process(target=_worker, name=f"locbench-{method}",
-                        args=(config_json, method, str(folder.root), resume, progress, str(heartbeat)))
+                        args=(config_json, method, seed, str(folder.root), resume, progress, str(heartbeat)))
     child.start()
     killed_for = None
     try:
@@ -108,7 +107,7 @@ def run_isolated(config_json: str, method: str, folder: RunFolder, *, resume: bo
         heartbeat.unlink(missing_ok=True)
     if killed_for is not None:
         return killed_for
-    record = folder.read_method(method) or {}
+    record = folder.read_method(method, seed) or {}
     status = record.get("status")
     code = child.exitcode
     if code == 0 and status in FINAL_STATUSES:

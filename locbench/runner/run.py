@@ -151,31 +151,51 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
     _link_latest(run_dir)
 
     builder = ResultsBuilder(folder, config, dataset, queries, entries)
+    builder.dataset_fingerprint = _dataset_fingerprint(dataset, config, folder)
     for entry in entries:
-        todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name))]
-        previous = folder.read_method(entry.name) if resume else None
-        if not todo and previous is not None and previous.get("status") in ("ok", "failed"):
-            say(f"{entry.name}: all sequences done, kept")
-            continue
-        if isolate:
-            from locbench.runner.isolation import run_isolated
+        for unit in config.seed_units:
+            label = entry.name if unit is None else f"{entry.name} (seed {unit})"
+            todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name, unit))]
+            previous = folder.read_method(entry.name, unit) if resume else None
+            if not todo and previous is not None and previous.get("status") in ("ok", "failed"):
+                say(f"{label}: all sequences done, kept")
+                continue
+            if isolate:
+                from locbench.runner.isolation import run_isolated
 
-            died = run_isolated(config.model_dump_json(), entry.name, folder, resume=resume, progress=progress,
-                                frame_timeout_s=config.frame_timeout_s, fit_timeout_s=config.fit_timeout_s,
-                                say=say)
-            if died is not None:
-                say(f"{entry.name}: FAILED: {died}")
-                record = folder.read_method(entry.name) or _new_record(entry, None, None, config, isolated=True)
-                folder.write_method(entry.name, {**record, "status": "failed", "isolated": True,
-                                                 "error": f"isolated process: {died}"})
-        else:
-            run_method(config, entry, dataset, queries, folder, registry=registry, resume=resume,
-                       progress=progress, say=say, builder=builder)
-        builder.write()
+                died = run_isolated(config.model_dump_json(), entry.name, unit, folder, resume=resume,
+                                    progress=progress, frame_timeout_s=config.frame_timeout_s,
+                                    fit_timeout_s=config.fit_timeout_s)
+                if died is not None:
+                    say(f"{label}: FAILED: {died}")
+                    record = folder.read_method(entry.name, unit) or _new_record(entry, None, None, config,
+                                                                                 isolated=True)
+                    folder.write_method(entry.name, {**record, "status": "failed", "isolated": True,
+                                                     "error": f"isolated process: {died}"}, unit)
+            else:
+                run_method(config, entry, dataset, queries, folder, registry=registry, resume=resume,
+                           progress=progress, say=say, builder=builder, seed=unit)
+            builder.write()
 
     results = builder.write()
     _finish_calibration(run_dir / "manifest.json")
     return RunOutcome(run_dir, results)
+
+
+def _dataset_fingerprint(dataset: Dataset, config: RunConfig, folder: RunFolder) -> str:
+    """Content fingerprint of every split (names, frames, poses, scan bytes), so a comparison of two
+    runs can tell whether they measured the same data; recorded in the manifest too."""
+    from locbench.runner.fitcache import ContentHashStore, data_fingerprint
+
+    store = ContentHashStore(cache_root(config) if config.use_fit_cache else None)
+    fingerprint = data_fingerprint(dataset, store, roles=("map", "validation", "query"))
+    manifest_path = folder.root / "manifest.json"
+    manifest = read_json(manifest_path)
+    if manifest.get("dataset_fingerprint") not in (None, fingerprint):
+        log.warning("%s: the dataset's content changed since this run started", folder.root)
+    manifest["dataset_fingerprint"] = fingerprint
+    write_json(manifest_path, manifest)
+    return fingerprint
 
 
 def _new_record(entry: MethodEntry, spec, method_config, config: RunConfig, *, isolated: bool) -> dict:
@@ -190,22 +210,25 @@ def _new_record(entry: MethodEntry, spec, method_config, config: RunConfig, *, i
 def run_method(config: RunConfig, entry: MethodEntry, dataset: Dataset, queries: list[Sequence], folder: RunFolder, *,
                registry: Registry, resume: bool, progress: bool, say: Callable[[str], None],
                beat: Callable[[str], None] | None = None, builder: ResultsBuilder | None = None,
-               isolated: bool = False) -> None:
+               isolated: bool = False, seed: int | None = None) -> None:
     """Fit (or load) one method and localize the query sequences it has not finished; record
     everything. Never raises for a failure of the method: it is written to methods/<method>.json.
 
+    seed: the seed unit of a run of several seeds (None: the run's only seed, plain layout).
     isolated: this process runs only this method (its peak memory is the method's own)."""
     beat = beat or (lambda phase="frame": None)
     spec, method_config = resolve_method(entry, registry)
-    todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name))]
-    record = _new_record(entry, spec, method_config, config, isolated=isolated)
-    say(f"{entry.name}: fitting on {len(dataset.split('map'))} map sequence(s)")
+    fit_seed = config.fit_seed(seed)
+    todo = [q for q in queries if not (resume and folder.has_sequence(entry.name, q.name, seed))]
+    record = {**_new_record(entry, spec, method_config, config, isolated=isolated), "seed": fit_seed}
+    name = entry.name if seed is None else f"{entry.name} (seed {seed})"
+    say(f"{name}: fitting on {len(dataset.split('map'))} map sequence(s)")
     reset_peak_rss()
     outcome: FitOutcome | None = None
     try:
         beat("fit")
         try:
-            outcome = fit_method(spec, method_config, dataset, registry=registry, seed=config.seed,
+            outcome = fit_method(spec, method_config, dataset, registry=registry, seed=fit_seed,
                                  threads=apply_threads(config.threads), device=config.device,
                                  cache_dir=cache_root(config), use_cache=config.use_fit_cache, progress=progress,
                                  fit_timeout_s=config.fit_timeout_s, selector=config.dataset,
@@ -217,9 +240,9 @@ def run_method(config: RunConfig, entry: MethodEntry, dataset: Dataset, queries:
                        "sequential": bool(type(localizer).sequential if spec.sequential is None else spec.sequential),
                        "storage_bytes": int(localizer.storage_bytes()), "fit_seconds": outcome.fit_seconds,
                        "fit_cached": outcome.cached, "fit_key": outcome.key})
-        say(f"{entry.name}: {'loaded from cache' if outcome.cached else 'fitted'} "
+        say(f"{name}: {'loaded from cache' if outcome.cached else 'fitted'} "
             f"({outcome.fit_seconds:.1f} s fit), storage {record['storage_bytes']:,} bytes")
-        folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()})
+        folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()}, seed)
         if todo:
             beat("warmup")
             warm_up(localizer, todo[0], config.warmup_frames, timeout_s=config.frame_timeout_s)
@@ -228,39 +251,39 @@ def run_method(config: RunConfig, entry: MethodEntry, dataset: Dataset, queries:
             records, outputs = run_sequence(localizer, seq, timeout_s=config.frame_timeout_s, progress=progress,
                                             label=f"{entry.name} {seq.name}", on_frame=beat)
             extra = {k: v for k, v in outputs.items() if k.endswith("poses")}
-            folder.write_sequence(entry.name, seq.name, records, extra)
+            folder.write_sequence(entry.name, seq.name, records, extra, seed)
             if builder is not None:
-                builder.add(entry.name, seq.name)
-            say(f"{entry.name} {seq.name}: {len(records)} frames, {sum(not r.ok for r in records)} failed")
-            folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()})
+                builder.add(entry.name, seq.name, seed)
+            say(f"{name} {seq.name}: {len(records)} frames, {sum(not r.ok for r in records)} failed")
+            folder.write_method(entry.name, {**record, "status": "running", "peak_rss_bytes": peak_rss_bytes()}, seed)
             if builder is not None:
                 builder.write()
         final = {**record, "status": "ok", "peak_rss_bytes": peak_rss_bytes()}
-        too_many = _too_many_failures(folder, config, dataset, queries, entry, builder)
+        too_many = _too_many_failures(folder, config, dataset, queries, entry, builder, seed)
         if too_many:
-            say(f"{entry.name}: FAILED: {too_many}")
+            say(f"{name}: FAILED: {too_many}")
             final.update(status="failed", error=too_many)
-        folder.write_method(entry.name, final)
+        folder.write_method(entry.name, final, seed)
     except KeyboardInterrupt:
         raise
     except (Exception, SystemExit) as exc:  # a failing method is recorded; the others still run
         short = isinstance(exc, (FitTimeoutError, FrameTimeoutError, MethodAbortedError))
-        say(f"{entry.name}: FAILED: {type(exc).__name__}: {exc}")
+        say(f"{name}: FAILED: {type(exc).__name__}: {exc}")
         folder.write_method(entry.name, {**record, "status": "failed",
                                          "error": f"{type(exc).__name__}: {exc}" if short
                                          else "".join(traceback.format_exception(exc)),
-                                         "peak_rss_bytes": peak_rss_bytes()})
+                                         "peak_rss_bytes": peak_rss_bytes()}, seed)
     finally:
         if outcome is not None:
             outcome.cleanup()
 
 
 def _too_many_failures(folder: RunFolder, config: RunConfig, dataset: Dataset, queries: list[Sequence],
-                       entry: MethodEntry, builder: ResultsBuilder | None) -> str | None:
+                       entry: MethodEntry, builder: ResultsBuilder | None, seed: int | None) -> str | None:
     """The reason a method fails as a whole for its failed frames, or None."""
     builder = builder or ResultsBuilder(folder, config, dataset, queries, [entry])
-    done = [q.name for q in queries if folder.has_sequence(entry.name, q.name)]
-    records = [r for name in done for r in builder.records(entry.name, name)]
+    done = [q.name for q in queries if folder.has_sequence(entry.name, q.name, seed)]
+    records = [r for name in done for r in builder.records(entry.name, name, seed)]
     if not records:
         return None
     summary = {"frames": len(records), "failed_frames": sum(not r.ok for r in records)}
@@ -306,7 +329,7 @@ def fit_only(config: RunConfig, method: str, *, registry: Registry, progress: bo
     spec, method_config = resolve_method(entries.get(method) or MethodEntry(name=method), registry)
     threads = apply_threads(config.threads)
     dataset = open_run_dataset(config, registry, progress, require_query=False)
-    return fit_method(spec, method_config, dataset, registry=registry, seed=config.seed, threads=threads,
+    return fit_method(spec, method_config, dataset, registry=registry, seed=config.fit_seeds[0], threads=threads,
                       device=config.device, cache_dir=cache_root(config), use_cache=config.use_fit_cache,
                       progress=progress, fit_timeout_s=config.fit_timeout_s, selector=config.dataset,
                       dataset_options=config.dataset_options)

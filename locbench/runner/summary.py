@@ -57,6 +57,34 @@ def mean_rpe(per_sequence: list[dict | None]) -> dict:
     return {key: {k: (float(np.mean(v)) if v else None) for k, v in vals.items()} for key, vals in out.items()}
 
 
+def aggregate_seeds(per_seed: dict[int, dict], sequences: list[str]) -> dict:
+    """A method's results over several seeds: `seeds.<s>` holds each seed's own results, `summary`
+    and `sequences` the mean across seeds with a 95 % interval (`locbench.stats`); the method is
+    ok only when every seed is."""
+    from locbench.stats import aggregate_seed_summaries
+
+    first = per_seed[min(per_seed)]
+    ok = [s for s, r in per_seed.items() if r["status"] == "ok"]
+    statuses = {r["status"] for r in per_seed.values()}
+    status = "ok" if statuses == {"ok"} else ("failed" if "failed" in statuses else "incomplete")
+    errors = [f"seed {s}: {r['error']}" for s, r in per_seed.items() if r.get("error")]
+    summary = aggregate_seed_summaries({s: per_seed[s]["summary"] for s in ok}) if ok else {}
+    by_sequence = {}
+    for name in sequences:
+        stats = {s: per_seed[s]["sequences"][name] for s in ok if name in per_seed[s]["sequences"]}
+        if stats:
+            by_sequence[name] = aggregate_seed_summaries(stats)
+    numeric = ("storage_bytes", "fit_seconds", "peak_rss_bytes")
+    means = {k: (float(np.mean(vals)) if (vals := [r[k] for r in per_seed.values() if r.get(k) is not None])
+                 else None) for k in numeric}
+    return {**{k: v for k, v in first.items() if k not in ("summary", "sequences", "seeds", "seed", "status",
+                                                            "error", "fit_cached", "fit_key", *numeric)},
+            **means, "fit_cached": all(bool(r.get("fit_cached")) for r in per_seed.values()),
+            "status": status, "error": "; ".join(errors) or None, "seeds_run": sorted(per_seed),
+            "summary": summary, "sequences": by_sequence,
+            "seeds": {str(s): r for s, r in sorted(per_seed.items())}}
+
+
 def failed_share(summary: dict) -> float:
     frames = int(summary.get("frames") or 0)
     return (int(summary.get("failed_frames") or 0) / frames) if frames else 0.0
@@ -76,37 +104,40 @@ class ResultsBuilder:
         self.radius = recall_radius(dataset)
         self.map_positions = np.concatenate(
             [s.frame_poses[:, :3, 3] for s in dataset.split("map") if s.poses is not None] or [np.zeros((0, 3))])
-        self._records: dict[tuple[str, str], list[FrameRecord]] = {}
-        self._stats: dict[tuple[str, str, bool], dict] = {}
+        self.dataset_fingerprint: str | None = None  # of all splits' content, when the run computed it
+        self._records: dict[tuple[str, str, int | None], list[FrameRecord]] = {}
+        self._stats: dict[tuple[str, str, int | None, bool], dict] = {}
 
-    def add(self, method: str, sequence: str) -> None:
-        """A (method, sequence) just written: its records are read back once (the statistics are
-        those of the stored values, so a resumed run gives the same results to the last bit)."""
-        self._records[(method, sequence)] = self.folder.read_sequence(method, sequence)
-        for key in [k for k in self._stats if k[:2] == (method, sequence)]:
+    def add(self, method: str, sequence: str, seed: int | None = None) -> None:
+        """A (method, sequence[, seed]) just written: its records are read back once (the
+        statistics are those of the stored values, so a resumed run gives the same results to the
+        last bit)."""
+        self._records[(method, sequence, seed)] = self.folder.read_sequence(method, sequence, seed)
+        for key in [k for k in self._stats if k[:3] == (method, sequence, seed)]:
             del self._stats[key]
 
-    def records(self, method: str, sequence: str) -> list[FrameRecord]:
-        if (method, sequence) not in self._records:
-            self._records[(method, sequence)] = self.folder.read_sequence(method, sequence)
-        return self._records[(method, sequence)]
+    def records(self, method: str, sequence: str, seed: int | None = None) -> list[FrameRecord]:
+        if (method, sequence, seed) not in self._records:
+            self._records[(method, sequence, seed)] = self.folder.read_sequence(method, sequence, seed)
+        return self._records[(method, sequence, seed)]
 
-    def sequence_stats(self, method: str, sequence: str, sequential: bool) -> dict:
-        key = (method, sequence, sequential)
+    def sequence_stats(self, method: str, sequence: str, sequential: bool, seed: int | None = None) -> dict:
+        key = (method, sequence, seed, sequential)
         if key not in self._stats:
-            self._stats[key] = stats_from_records(self.records(method, sequence), config=self.config,
+            self._stats[key] = stats_from_records(self.records(method, sequence, seed), config=self.config,
                                                   environment=self.environment, sequential=sequential,
                                                   map_positions=self.map_positions, recall_radius_m=self.radius)
         return self._stats[key]
 
-    def method_results(self, entry: MethodEntry) -> dict | None:
-        record = self.folder.read_method(entry.name)
+    def unit_results(self, entry: MethodEntry, seed: int | None) -> dict | None:
+        """One method's (one seed's) record, statistics per sequence and summary."""
+        record = self.folder.read_method(entry.name, seed)
         if record is None:
             return None
         sequential = bool(record.get("sequential"))
-        done = [s.name for s in self.queries if self.folder.has_sequence(entry.name, s.name)]
-        sequences = {name: self.sequence_stats(entry.name, name, sequential) for name in done}
-        all_records = [r for name in done for r in self.records(entry.name, name)]
+        done = [s.name for s in self.queries if self.folder.has_sequence(entry.name, s.name, seed)]
+        sequences = {name: self.sequence_stats(entry.name, name, sequential, seed) for name in done}
+        all_records = [r for name in done for r in self.records(entry.name, name, seed)]
         summary = stats_from_records(all_records, config=self.config, environment=self.environment,
                                      sequential=False, map_positions=self.map_positions,
                                      recall_radius_m=self.radius)
@@ -117,6 +148,15 @@ class ResultsBuilder:
             status = "incomplete"
         return {**{k: v for k, v in record.items() if k != "status"}, "status": status,
                 "summary": summary, "sequences": sequences}
+
+    def method_results(self, entry: MethodEntry) -> dict | None:
+        units = self.config.seed_units
+        if units == [None]:
+            return self.unit_results(entry, None)
+        per_seed = {seed: r for seed in units if (r := self.unit_results(entry, seed)) is not None}
+        if not per_seed:
+            return None
+        return aggregate_seeds(per_seed, [q.name for q in self.queries])
 
     def build(self) -> dict:
         methods: dict[str, Any] = {}
@@ -129,10 +169,12 @@ class ResultsBuilder:
             "name": self.config.name,
             "created": read_json(manifest_path).get("created") if manifest_path.is_file() else None,
             "dataset": self.dataset.name,
+            "dataset_fingerprint": self.dataset_fingerprint,
             "environment": self.environment,
             "map_frames": int(sum(len(s) for s in self.dataset.split("map"))),
             "query_sequences": [s.name for s in self.queries],
             "alignment": self.config.align,
+            "seeds": self.config.fit_seeds,
             "methods": methods,
         }
 
