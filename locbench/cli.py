@@ -36,9 +36,14 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version_cal
 
 
 def _console():
+    """stdout as rich sees it; when stdout is not a terminal (a CI log, a pipe) tables are printed
+    as plain Markdown instead (see `locbench.reports.tables.print_table`), never cut to 80 columns."""
     from rich.console import Console
 
     return Console(stderr=False, highlight=False, soft_wrap=True)
+
+
+PROGRESS_HELP = "Progress bars on a terminal, a line every 30 s otherwise; --no-progress: none."
 
 
 def _split_list(value: Optional[str]) -> Optional[list[str]]:
@@ -96,6 +101,7 @@ def run(
     device: Optional[str] = typer.Option(None, "--device", help="auto, cpu or cuda."),
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="At most this many frames per query sequence."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help=PROGRESS_HELP),
 ) -> None:
     """Fit and run methods on a dataset; write the run folder and print the tables."""
     from locbench.runner import load_run_config
@@ -121,7 +127,7 @@ def run(
     console = _console()
     try:
         outcome = run_benchmark(run_config, registry=loaded.registry, out_dir=out, resume=resume is not None,
-                                plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+                                progress=progress, plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
     except KeyboardInterrupt:
         typer.echo("Interrupted: results written so far are kept; continue with --resume RUN_DIR.", err=True)
         raise typer.Exit(130) from None
@@ -133,7 +139,7 @@ def run(
         raise typer.Exit(1)
 
 
-def _print_tables(run_dir: Path, console) -> None:
+def _print_tables(run_dir, console) -> None:
     from locbench.reports.tables import print_tables
 
     print_tables(run_dir, console)
@@ -142,50 +148,41 @@ def _print_tables(run_dir: Path, console) -> None:
 @app.command()
 def show(run_dir: Path = typer.Argument(..., help="A run folder.")) -> None:
     """Print the tables of a finished run."""
-    from locbench.results import load_results
+    from locbench.reports.runfolder import load_run
 
-    load_results(run_dir)  # a clear error for a folder that is not a run
-    _print_tables(run_dir, _console())
+    run = load_run(run_dir)  # the guarded reader: a clear error for a folder that is not a run
+    _print_tables(run, _console())
 
 
 @app.command("list")
 def list_names() -> None:
     """List the registered methods and datasets."""
-    from rich.table import Table
-
     from locbench.plugins import load_plugins
+    from locbench.reports.tables import Table, print_table
 
     registry = load_plugins().registry
     console = _console()
-    table = Table(title="Methods")
-    for col in ("method", "plugin", "description"):
-        table.add_column(col)
-    for name, spec in sorted(registry.localizers.items()):
-        table.add_row(name, spec.plugin, spec.description)
-    console.print(table)
-    table = Table(title="Datasets")
-    for col in ("dataset", "plugin", "select as", "description"):
-        table.add_column(col)
-    for name, spec in sorted(registry.datasets.items()):
-        table.add_row(name, spec.plugin, f"{name}:PATH" if spec.takes_path else name, spec.description)
-    console.print(table)
+    print_table(Table("Methods", ["method", "plugin", "description"],
+                      [[name, spec.plugin, spec.description] for name, spec in sorted(registry.localizers.items())]),
+                console)
+    print_table(Table("Datasets", ["dataset", "plugin", "select as", "description"],
+                      [[name, spec.plugin, f"{name}:PATH" if spec.takes_path else name, spec.description]
+                       for name, spec in sorted(registry.datasets.items())]), console)
 
 
 @app.command()
 def plugins() -> None:
     """List plugins: package version, where each came from, and what it registered."""
-    from rich.table import Table
-
     from locbench.plugins import load_plugins
+    from locbench.reports.tables import Table, print_table
 
     loaded = load_plugins()
-    table = Table(title="Plugins")
-    for col in ("plugin", "source", "package", "version", "registered", "location"):
-        table.add_column(col)
+    rows = []
     for p in loaded.plugins:
         registered = ", ".join([*p.localizers, *(f"dataset {d}" for d in p.datasets)]) or "(nothing)"
-        table.add_row(p.name, p.source, p.distribution or "-", p.version or "-", registered, p.location or "-")
-    _console().print(table)
+        rows.append([p.name, p.source, p.distribution or "-", p.version or "-", registered, p.location or "-"])
+    print_table(Table("Plugins", ["plugin", "source", "package", "version", "registered", "location"], rows),
+                _console())
 
 
 @app.command()
@@ -201,6 +198,7 @@ def train(
     threads: Optional[int] = typer.Option(None, "--threads"),
     device: Optional[str] = typer.Option(None, "--device"),
     no_cache: bool = typer.Option(False, "--no-cache"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help=PROGRESS_HELP),
 ) -> None:
     """Fit one method on a dataset's map split (through the fit cache that `run` uses)."""
     from locbench.runner import MethodEntry, RunConfig, fit_only
@@ -212,7 +210,7 @@ def train(
     run_config = build_config(RunConfig, {**overrides, "methods": [entry.model_dump()]}, where="train options")
     from locbench.plugins import get_registry
 
-    outcome = fit_only(run_config, method, registry=get_registry())
+    outcome = fit_only(run_config, method, registry=get_registry(), progress=progress)
     console = _console()
     what = "loaded from the fit cache" if outcome.cached else f"fitted in {outcome.fit_seconds:.1f} s"
     console.print(f"{method}: {what}; storage {outcome.localizer.storage_bytes():,} bytes; "

@@ -402,9 +402,9 @@ def run_sequence(localizer: Localizer, sequence: Sequence, *, timeout_s: float |
     gt = sequence.frame_poses if sequence.poses is not None else None
     iterator = range(len(sequence))
     if progress:
-        from tqdm import tqdm
+        from locbench.progress import track
 
-        iterator = tqdm(iterator, desc=label or sequence.name, unit="scan", leave=False, file=sys.stderr)
+        iterator = track(iterator, description=label or sequence.name)
     deadline = FrameDeadline(timeout_s)
     with deadline:
         records = _localize_all(localizer, sequence, iterator, gt, deadline, on_frame)

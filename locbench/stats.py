@@ -36,12 +36,13 @@ TALLY_KEYS = frozenset({"failure_reasons"})
 Statistic = Callable[[np.ndarray], float]
 
 
-def percentile_95(values: np.ndarray) -> float:
+def percentile_95(values: np.ndarray, axis: int | None = None):
     """The 95th percentile (numpy's linear interpolation, as `metrics.error_stats` computes p95)."""
-    return float(np.percentile(values, 95))
+    return np.percentile(values, 95, axis=axis)
 
 
-STATISTICS: dict[str, Statistic] = {"mean": np.mean, "median": np.median, "p95": percentile_95}
+# Named statistics take `axis`, so the bootstrap evaluates all resamples in one call.
+STATISTICS: dict[str, Callable[..., Any]] = {"mean": np.mean, "median": np.median, "p95": percentile_95}
 
 
 def t_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float] | None:
@@ -65,8 +66,7 @@ def bootstrap_interval(values, statistic: Statistic = np.mean, *, confidence: fl
     v = np.asarray(values, dtype=np.float64).ravel()
     if v.size == 0:
         return None
-    rng = np.random.default_rng(seed)
-    draws = np.array([statistic(v[rng.integers(0, v.size, v.size)]) for _ in range(resamples)])
+    draws = _resampled(v, None, statistic, resamples, seed)
     alpha = (1 - confidence) / 2
     return float(np.quantile(draws, alpha)), float(np.quantile(draws, 1 - alpha))
 
@@ -91,6 +91,28 @@ class PairedComparison:
     @property
     def significant_decrease(self) -> bool:
         return self.ci95[1] < 0
+
+
+def _resampled(values: np.ndarray, paired: np.ndarray | None, statistic, resamples: int, seed: int) -> np.ndarray:
+    """(resamples,) bootstrap draws of statistic(values[idx]) - statistic(paired[idx]) (just the
+    first term when `paired` is None), the same frame indices idx for both arrays. Resamples are
+    drawn in chunks of at most ~4 M indices, so memory stays bounded for long runs."""
+    rng = np.random.default_rng(seed)
+    vectorized = any(statistic is fn for fn in STATISTICS.values())
+    chunk = max(1, min(resamples, 4_000_000 // max(values.size, 1)))
+    out = []
+    for start in range(0, resamples, chunk):
+        idx = rng.integers(0, values.size, (min(chunk, resamples - start), values.size))
+        if vectorized:
+            draws = np.asarray(statistic(values[idx], axis=1), dtype=np.float64)
+            if paired is not None:
+                draws = draws - np.asarray(statistic(paired[idx], axis=1), dtype=np.float64)
+        elif paired is None:
+            draws = np.array([statistic(values[i]) for i in idx], dtype=np.float64)
+        else:
+            draws = np.array([statistic(values[i]) - statistic(paired[i]) for i in idx], dtype=np.float64)
+        out.append(draws)
+    return np.concatenate(out)
 
 
 def wilcoxon_p(differences) -> float:
@@ -121,11 +143,7 @@ def paired_comparison(baseline, current, statistic: str | Statistic = "mean", *,
     fn = STATISTICS[statistic] if isinstance(statistic, str) else statistic
     label = name or (statistic if isinstance(statistic, str) else getattr(statistic, "__name__", "statistic"))
     base_value, cur_value = float(fn(b)), float(fn(c))
-    rng = np.random.default_rng(seed)
-    draws = np.empty(resamples)
-    for i in range(resamples):
-        idx = rng.integers(0, b.size, b.size)
-        draws[i] = fn(c[idx]) - fn(b[idx])
+    draws = _resampled(c, b, fn, resamples, seed)
     alpha = (1 - confidence) / 2
     interval = (float(np.quantile(draws, alpha)), float(np.quantile(draws, 1 - alpha)))
     return PairedComparison(label, int(b.size), base_value, cur_value, cur_value - base_value, interval,
@@ -160,11 +178,8 @@ def latency_comparison(baseline_ms, current_ms, *, confidence: float = CONFIDENC
         raise ValueError(f"baseline median time must be positive, got {b_med}")
     from scipy import stats
 
-    rng = np.random.default_rng(seed)
-    draws = np.empty(resamples)
-    for i in range(resamples):
-        draws[i] = np.median(c[rng.integers(0, c.size, c.size)]) / max(
-            np.median(b[rng.integers(0, b.size, b.size)]), 1e-12)
+    draws = (_resampled(c, None, np.median, resamples, seed)
+             / np.maximum(_resampled(b, None, np.median, resamples, seed + 1), 1e-12))
     alpha = (1 - confidence) / 2
     slower = float(stats.mannwhitneyu(c, b, alternative="greater").pvalue)
     faster = float(stats.mannwhitneyu(c, b, alternative="less").pvalue)

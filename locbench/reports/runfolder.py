@@ -119,17 +119,34 @@ class RunResults:
         return self.path / REPORTS_DIR
 
 
+MAX_JSON_BYTES = 64 * 1024 * 1024  # results.json of the largest runs is a few MB
+
+
 def _read_json(path: Path) -> Any:
+    """The one guarded JSON reader of reports: a missing, oversized (> MAX_JSON_BYTES), non-UTF-8,
+    malformed or too deeply nested file raises ResultsError naming it, never another exception."""
     try:
-        text = path.read_text()
+        size = path.stat().st_size
+        if size > MAX_JSON_BYTES:
+            raise ResultsError(f"{path}: {size:,} bytes, over the {MAX_JSON_BYTES:,}-byte limit for a "
+                               "locbench JSON file")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ResultsError(f"{path}: not found; is this a locbench run folder?") from None
     except OSError as exc:
         raise ResultsError(f"{path}: cannot read ({exc.strerror})") from None
     try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ResultsError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise ResultsError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise ResultsError(f"{path}: JSON nested too deeply to be a locbench file") from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
+        raise ResultsError(f"{path}: unreadable JSON ({exc})") from None
 
 
 def _method(name: str, entry: Any, where: Path) -> MethodResult:

@@ -67,6 +67,31 @@ def format_percent(x: float | None) -> str:
     return "–" if x is None else f"{100 * x:.1f}%"
 
 
+def format_metres(x: float | None) -> str:
+    """A length with the precision it needs: millimetres below 0.1 m (icp's 3 mm is `3.3 mm`,
+    not `0.00 m`), three decimals below 10 m, two above."""
+    if x is None:
+        return "–"
+    if abs(x) < 0.1:
+        return f"{1000 * x:.1f} mm"
+    return f"{x:.3f} m" if abs(x) < 10 else f"{x:.2f} m"
+
+
+def format_degrees(x: float | None) -> str:
+    """An angle in degrees: three decimals below 1°, two above."""
+    if x is None:
+        return "–"
+    return f"{x:.3f}°" if abs(x) < 1 else f"{x:.2f}°"
+
+
+def with_interval(text: str, value: float | None, interval, formatter) -> str:
+    """`text ± half-width` when `interval` = [low, high] is given (several seeds), else `text`."""
+    if value is None or not isinstance(interval, (list, tuple)) or len(interval) != 2:
+        return text
+    half = (float(interval[1]) - float(interval[0])) / 2
+    return f"{text} ± {formatter(half)}"
+
+
 def method_kind(method: MethodResult) -> str:
     return "sequential" if method.sequential else "single"
 
@@ -76,6 +101,32 @@ def method_kind(method: MethodResult) -> str:
 
 def _errors(stats: dict | None, statistic: str) -> tuple[float | None, float | None]:
     return stat(stats, "translation_error_m", statistic), stat(stats, "rotation_error_deg", statistic)
+
+
+def _interval(stats: dict | None, group: str, key: str) -> list[float] | None:
+    """`stats[group]["ci95"][key]` ([low, high], present with several seeds) or None."""
+    value = ((stats or {}).get(group) or {}).get("ci95", {}).get(key) if isinstance(
+        (stats or {}).get(group), dict) else None
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value):
+        return [float(value[0]), float(value[1])]
+    return None
+
+
+def run_seeds(run: RunResults) -> list[int]:
+    """The seeds a run measured (manifest `seeds`, else its `seed`)."""
+    seeds = run.manifest.get("seeds") or run.raw.get("seeds")
+    if isinstance(seeds, list) and seeds:
+        return [int(s) for s in seeds]
+    seed = run.manifest.get("seed")
+    return [int(seed)] if isinstance(seed, (int, float)) and not isinstance(seed, bool) else []
+
+
+def seeds_note(run: RunResults) -> str:
+    seeds = run_seeds(run)
+    if len(seeds) > 1:
+        return (f"{len(seeds)} seeds ({', '.join(map(str, seeds))}): mean across seeds ± half-width of the "
+                "95 % Student-t interval.")
+    return f"One seed ({seeds[0] if seeds else '?'}): single measurements, no interval across seeds."
 
 
 def accuracy_data(run: RunResults) -> dict[str, Any]:
@@ -89,6 +140,8 @@ def accuracy_data(run: RunResults) -> dict[str, Any]:
             stats = method.sequences.get(seq) if method.ok else None
             t, r = _errors(stats, statistic)
             per_seq[seq] = {"translation_m": t, "rotation_deg": r,
+                            "translation_ci95": _interval(stats, "translation_error_m", statistic),
+                            "rotation_ci95": _interval(stats, "rotation_error_deg", statistic),
                             "frames": stat(stats, "frames"), "failed_frames": stat(stats, "failed_frames")}
         ts = [v["translation_m"] for v in per_seq.values()]
         rs = [v["rotation_deg"] for v in per_seq.values()]
@@ -108,7 +161,9 @@ def _accuracy_cell(entry: dict, method: MethodResult) -> str:
     if t is None or r is None:
         return "–"
     marker = "†" if (entry.get("failed_frames") or 0) > 0 else ""
-    return f"{t:.2f} m, {r:.2f}°{marker}"
+    t_text = with_interval(format_metres(t), t, entry.get("translation_ci95"), format_metres)
+    r_text = with_interval(format_degrees(r), r, entry.get("rotation_ci95"), format_degrees)
+    return f"{t_text}, {r_text}{marker}"
 
 
 def accuracy_tables(run: RunResults) -> list[Table]:
@@ -137,7 +192,7 @@ def accuracy_tables(run: RunResults) -> list[Table]:
                         emphasis.add((r_index, c_index + 1))
         notes = [f"{statistic.capitalize()} translation (m) and rotation (°) error over localized "
                  f"frames ({run.environment}: {statistic}, as in the paper); Average = mean of the "
-                 "sequence rows; bold = lowest translation error."]
+                 "sequence rows; bold = lowest translation error.", seeds_note(run)]
         if any_marker:
             notes.append("† some frames of this sequence failed; they count as misses in recall "
                          "but not in these errors (see failed frames below).")
@@ -231,6 +286,30 @@ def method_table(run: RunResults) -> Table:
                  separator_before=separators)
 
 
+ERROR_COLUMNS = ("mean", "median", "rmse", "p95")
+
+
+def error_table(run: RunResults) -> Table:
+    """Mean, median, RMSE and p95 of translation and rotation error over all query frames of
+    each method (± half-width of the 95 % interval across seeds when there are several)."""
+    columns = ["Method", *[f"t {k}" for k in ERROR_COLUMNS], *[f"r {k}" for k in ERROR_COLUMNS]]
+    rows = []
+    for name in _ordered(run):
+        method = run.methods[name]
+        if not method.ok:
+            rows.append([name] + ["failed"] * (len(columns) - 1))
+            continue
+        s = method.summary
+        cells = [with_interval(format_metres(stat(s, "translation_error_m", k)), stat(s, "translation_error_m", k),
+                               _interval(s, "translation_error_m", k), format_metres) for k in ERROR_COLUMNS]
+        cells += [with_interval(format_degrees(stat(s, "rotation_error_deg", k)), stat(s, "rotation_error_deg", k),
+                                _interval(s, "rotation_error_deg", k), format_degrees) for k in ERROR_COLUMNS]
+        rows.append([name, *cells])
+    return Table("Error statistics over all query frames", columns, rows,
+                 notes=["t = translation error, r = rotation error, over localized frames; RMSE = root mean "
+                        "square; p95 = 95th percentile.", seeds_note(run)])
+
+
 def recall_table(run: RunResults) -> Table:
     """Fraction of all query frames localized within each threshold (failed frames are misses)."""
     records = {r["method"]: r for r in method_data(run)}
@@ -287,30 +366,48 @@ def rpe_table(run: RunResults) -> Table | None:
 def run_tables(run: RunResults) -> list[Table]:
     """Every table of a run, in report order."""
     rpe = rpe_table(run)
-    return [*accuracy_tables(run), *([rpe] if rpe else []), method_table(run), recall_table(run)]
+    return [*accuracy_tables(run), error_table(run), *([rpe] if rpe else []), method_table(run), recall_table(run)]
 
 
 # ---------------------------------------------------------------------------------------------
 # renderers
 
-def _md_escape(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+_MARKDOWN_SPECIALS = "\\`*[]|"
+
+
+def escape_markdown(text: str) -> str:
+    """Text safe inside a Markdown table cell or list item: Markdown specials (\\ ` * [ ] |) are
+    backslash-escaped and HTML specials (& < >) become entities, so a method named `<b>x|y</b>`
+    shows as such; newlines become spaces."""
+    out = []
+    for ch in str(text).replace("\r", " ").replace("\n", " "):
+        if ch == "&":
+            out.append("&amp;")
+        elif ch == "<":
+            out.append("&lt;")
+        elif ch == ">":
+            out.append("&gt;")
+        elif ch in _MARKDOWN_SPECIALS:
+            out.append("\\" + ch)
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 def table_to_markdown(table: Table, *, heading_level: int = 3) -> str:
     """GitHub-flavoured Markdown: a heading, the table, then its notes in italics."""
-    lines = [f"{'#' * heading_level} {table.title}", ""]
-    lines.append("| " + " | ".join(_md_escape(c) for c in table.columns) + " |")
+    lines = [f"{'#' * heading_level} {escape_markdown(table.title)}", ""]
+    lines.append("| " + " | ".join(escape_markdown(c) for c in table.columns) + " |")
     lines.append("|" + "|".join([":---"] + ["---:"] * (len(table.columns) - 1)) + "|")
     for r, row in enumerate(table.rows):
         cells = []
         for c, cell in enumerate(row):
-            text = _md_escape(cell)
+            text = escape_markdown(cell)
             cells.append(f"**{text}**" if (r, c) in table.emphasis else text)
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     for note in table.notes:
-        lines.append(f"_{note}_  ")
+        lines.append(f"_{escape_markdown(note)}_  ")
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -330,18 +427,31 @@ def table_to_rich(table: Table):
     return out
 
 
-def print_tables(run_or_dir: RunResults | str, console=None) -> None:
-    """Print a run's tables to the terminal (for `locbench show DIR` and the end of `locbench run`)."""
+def print_table(table: Table, console=None) -> None:
+    """One table: a rich table on a terminal; plain Markdown when stdout is not one (CI logs,
+    pipes), so no number or name is cut to fit 80 columns."""
     from rich.console import Console
+
+    console = console or Console()
+    if console.is_terminal:
+        console.print(table_to_rich(table))
+    else:
+        console.print(table_to_markdown(table), markup=False, highlight=False, soft_wrap=True)
+
+
+def print_tables(run_or_dir: RunResults | str, console=None) -> None:
+    """Print a run's tables (for `locbench show DIR` and the end of `locbench run`)."""
+    from rich.console import Console
+    from rich.markup import escape
 
     from locbench.reports.runfolder import load_run
 
     run = run_or_dir if isinstance(run_or_dir, RunResults) else load_run(run_or_dir)
     console = console or Console()
-    console.print(f"[bold]{run.name}[/bold]  dataset {run.dataset} ({run.environment}), "
-                  f"{run.map_frames if run.map_frames is not None else '?'} map frames")
+    console.print(f"[bold]{escape(run.name)}[/bold]  dataset {escape(run.dataset)} ({run.environment}), "
+                  f"{run.map_frames if run.map_frames is not None else '?'} map frames", soft_wrap=True)
     for table in run_tables(run):
-        console.print(table_to_rich(table))
+        print_table(table, console)
 
 
 print_run_tables = print_tables

@@ -38,13 +38,6 @@ def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: L
     return counts
 
 
-def progress_bar(total: int, enabled: bool, description: str):
-    """A tqdm bar (disabled when `enabled` is False)."""
-    from tqdm import tqdm
-
-    return tqdm(total=total, disable=not enabled, desc=description, unit="scan", leave=False)
-
-
 def pose_matrix(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
     """T_world_sensor from position (m) and roll/pitch/yaw (rad), R = Rz(yaw) Ry(pitch) Rx(roll)."""
     from locbench.datasets.common import xyzrpy_to_matrix

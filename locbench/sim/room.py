@@ -18,7 +18,8 @@ from pydantic import Field
 
 from locbench.config import StrictModel, build_config
 from locbench.sim import meshes as M
-from locbench.sim.render import pose_matrix, progress_bar, render_sequence
+from locbench.progress import progress_bar
+from locbench.sim.render import pose_matrix, render_sequence
 
 WORLD = "synthetic-room"
 ROOM_X, ROOM_Y, ROOM_Z = 5.0, 4.0, 2.6

@@ -21,7 +21,8 @@ from pydantic import Field
 
 from locbench.config import StrictModel, build_config
 from locbench.sim import meshes as M
-from locbench.sim.render import pose_matrix, progress_bar, render_sequence, smooth_noise
+from locbench.progress import progress_bar
+from locbench.sim.render import pose_matrix, render_sequence, smooth_noise
 
 WORLD = "synthetic-town"
 # Corners of the street loop (m), driven in this order and closed back to the first one.

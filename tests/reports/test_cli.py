@@ -30,16 +30,56 @@ def test_compare_passes_identical_runs_and_writes_markdown_and_json(runs, tmp_pa
 
 
 def test_compare_fails_a_seeded_regression_with_exit_1(runs, tmp_path):
-    path = runs[1] / "results.json"
-    data = json.loads(path.read_text())
-    data["methods"]["vlad"]["summary"]["latency_ms"]["p50"] *= 2
-    path.write_text(json.dumps(data))
+    from .test_compare import edit_frames, scale_column
+
+    edit_frames(runs[1], "vlad", scale_column("latency_ms", 2.0))
     assert main(["compare", str(runs[0]), str(runs[1]), "--json", str(tmp_path / "gate.json")]) == 1
     gate = json.loads((tmp_path / "gate.json").read_text())
     assert [(c["method"], c["metric"]) for c in gate["checks"] if c["verdict"] == "regression"] == \
-        [("vlad", "latency p50 (ms)")]
+        [("vlad", "latency p50, wall time")]
     # A looser latency limit lets the same pair pass.
     assert main(["compare", str(runs[0]), str(runs[1]), "--max-latency-increase", "150%", "-q"]) == 0
+
+
+def test_compare_bare_number_limit_is_exit_2_with_the_fix(runs, capsys):
+    assert main(["compare", str(runs[0]), str(runs[1]), "--max-error-increase", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "ambiguous" in err and "'0.1%'" in err and "'0.1x'" in err and "Traceback" not in err
+    assert main(["compare", str(runs[0]), str(runs[1]), "--max-error-increase", "0.1x", "-q"]) == 0
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    (b'{"schema_version": 1, "name": "\xff\xfe"}', "not UTF-8"),
+    (b'{"schema_version": 1,', "not valid JSON"),
+])
+def test_malformed_results_json_is_exit_2_without_traceback(runs, capsys, content, words):
+    (runs[1] / "results.json").write_bytes(content)
+    for command in (["compare", str(runs[0]), str(runs[1])], ["report", str(runs[1]), "--no-plots"],
+                    ["show", str(runs[1])]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err
+
+
+def test_oversized_results_json_is_exit_2(runs, capsys, monkeypatch):
+    import locbench.reports.runfolder as runfolder
+
+    monkeypatch.setattr(runfolder, "MAX_JSON_BYTES", 1000)
+    assert main(["compare", str(runs[0]), str(runs[1])]) == 2
+    assert "over the 1,000-byte limit" in capsys.readouterr().err
+
+
+def test_compare_out_writes_a_pr_comment_with_the_report_folded(runs, tmp_path):
+    from .test_compare import add_to_column, edit_frames
+
+    edit_frames(runs[1], "kiss", add_to_column("translation_error_m", 0.3))
+    assert main(["compare", str(runs[0]), str(runs[1]), "--out", str(tmp_path / "gate.md"), "--append-report"]) == 1
+    text = (tmp_path / "gate.md").read_text()
+    assert text.startswith("## locbench gate: ❌ FAIL: 4 regressions in 1 method (kiss: 4); 37 of 41 checks passed")
+    assert text.index("### Regressions") < text.index("<details><summary>Passed")
+    assert "baseline `0123456789ab`" in text and "current `0123456789ab`" in text
+    assert "Full report of the current run" in text and "![" not in text
 
 
 def test_compare_bad_input_is_exit_2(runs, tmp_path, capsys):

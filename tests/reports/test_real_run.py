@@ -53,5 +53,5 @@ def test_compare_on_real_runs_passes_identical_and_fails_seeded(real_run, tmp_pa
     results["methods"]["const"]["storage_bytes"] *= 2
     (current / "results.json").write_text(json.dumps(results))
     comparison = compare_runs(load_run(real_run), load_run(current))
-    assert [(c.method, c.metric) for c in comparison.regressions] == [("const", "storage (bytes)")]
-    assert "normalised by the calibration workload" in comparison.latency_rule
+    assert [(c.method, c.metric) for c in comparison.regressions] == [("const", "storage")]
+    assert "Mann-Whitney" in comparison.latency_rule

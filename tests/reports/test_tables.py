@@ -26,7 +26,7 @@ def test_accuracy_table_rows_are_sequences_plus_average_and_groups_split(run_dir
     pl = data["methods"]["pointloc"]
     mean_of_rows = (pl["sequences"]["full6"]["translation_m"] + pl["sequences"]["town/loop2"]["translation_m"]) / 2
     assert pl["average"]["translation_m"] == pytest.approx(mean_of_rows)
-    assert single.rows[2][1].startswith(f"{mean_of_rows:.2f} m")
+    assert single.rows[2][1].startswith(f"{mean_of_rows:.3f} m")
     # pointloc (about 2 m) beats vlad (about 5 m) on every row: bold goes to column 1.
     assert {(r, 1) for r in range(3)} == single.emphasis
     # vlad had failed frames: its cells are marked and a note explains the mark.

@@ -1,0 +1,115 @@
+"""A wrapper localizer that seeds known regressions into a real method, for measuring the gate.
+
+Registered as `gate-seeded` through `locbench.plugins.load_plugins(extra_plugins=[PLUGIN])`
+(never by editing a built-in). A run config names it per method, keeping the method's name:
+
+    methods:
+      - {name: icp, localizer: gate-seeded, config: {inner: icp, latency_factor: 1.25}}
+
+Seeded regressions (all deterministic):
+- `latency_factor` f >= 1: after each inner `localize()` call, spin on the CPU until the call has
+  used f times the inner call's process CPU time, so wall and CPU time both grow by about f;
+- `extra_ms`: spin this many more milliseconds of CPU per call (a fixed cost, e.g. 30 ms);
+- `offset_m`: every answer is moved by this many metres along the map's x axis;
+- `miss_every` k > 0: every k-th answer (1-based frame count per sequence) is moved by
+  `miss_offset_m` along x, so a method that localized it within the tightest recall threshold
+  now misses it (with k = 20, a 5-point recall drop for a method at 100 %).
+Every call also reports its process CPU time as the `cpu_ms` frame diagnostic (a CSV column).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from locbench import hookimpl
+from locbench.config import StrictModel
+from locbench.protocols import FitContext, Localizer
+from locbench.types import PointCloud, Pose, Sequence
+
+NAME = "gate-seeded"
+
+
+class SeededConfig(StrictModel):
+    inner: str = "icp"
+    inner_config: dict[str, Any] = Field(default_factory=dict)
+    latency_factor: float = Field(1.0, ge=1.0)
+    extra_ms: float = Field(0.0, ge=0.0)
+    offset_m: float = 0.0
+    miss_every: int = Field(0, ge=0)
+    miss_offset_m: float = 0.3
+
+
+def _spin_cpu_until(target_process_time: float) -> None:
+    while time.process_time() < target_process_time:
+        pass
+
+
+class SeededLocalizer(Localizer):
+    """Delegates everything to the inner method; changes only what its config seeds."""
+
+    def __init__(self, config: SeededConfig, registry):
+        super().__init__(config)
+        spec = registry.localizer(config.inner)
+        self.inner = spec.create(spec.make_config(config.inner_config))
+        self.sequential = type(self.inner).sequential
+        self.trains = type(self.inner).trains
+        self._count = 0
+        self._cpu_ms = float("nan")
+
+    def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
+        self.inner.fit(map_sequences, context)
+
+    def reset(self, sequence: Sequence) -> None:
+        self._count = 0
+        self.inner.reset(sequence)
+
+    def localize(self, cloud: PointCloud) -> Pose:
+        cfg = self.config
+        cpu_start = time.process_time()
+        pose = self.inner.localize(cloud)
+        inner_cpu = time.process_time() - cpu_start
+        if cfg.latency_factor > 1.0 or cfg.extra_ms > 0:
+            _spin_cpu_until(cpu_start + inner_cpu * cfg.latency_factor + cfg.extra_ms / 1000.0)
+        self._cpu_ms = 1000.0 * (time.process_time() - cpu_start)
+        self._count += 1
+        shift = cfg.offset_m + (cfg.miss_offset_m if cfg.miss_every and self._count % cfg.miss_every == 0 else 0.0)
+        if shift:
+            matrix = np.array(pose.matrix, dtype=np.float64)
+            matrix[0, 3] += shift
+            pose = Pose(matrix)
+        return pose
+
+    def frame_diagnostics(self) -> dict:
+        return {**dict(self.inner.frame_diagnostics()), "cpu_ms": self._cpu_ms}
+
+    def last_candidates(self):
+        return self.inner.last_candidates()
+
+    def sequence_outputs(self) -> dict:
+        return self.inner.sequence_outputs()
+
+    def storage_bytes(self) -> int:
+        return self.inner.storage_bytes()
+
+    def save(self, directory: Path) -> None:
+        self.inner.save(directory)
+
+    def load(self, directory: Path) -> None:
+        self.inner.load(directory)
+
+
+class _Plugin:
+    """The pluggy plugin object handed to `load_plugins(extra_plugins=[(NAME, PLUGIN)])`."""
+
+    @hookimpl
+    def locbench_register_localizers(self, registry) -> None:
+        registry.add_localizer(NAME, lambda config: SeededLocalizer(config, registry), SeededConfig,
+                               description="wraps a method and seeds a known regression (gate benchmark)")
+
+
+PLUGIN = (NAME, _Plugin())
