@@ -59,6 +59,16 @@ def render_html(run: RunResults, plots: dict[str, Path] | None = None) -> str:
         for method in failed:
             parts.append(f"<details><summary>{html.escape(method.name)}</summary>"
                          f"<pre>{html.escape(method.error or 'no error text recorded')}</pre></details>")
+    configs = [(m.name, m.localizer, m.raw.get("config")) for m in run.methods.values()]
+    configs = [c for c in configs if c[2] is not None]
+    if configs:
+        import json
+
+        parts.append("<h2>Method configs</h2>")
+        for name, localizer, config in configs:
+            parts.append(f"<details><summary>{html.escape(name)} (localizer {html.escape(localizer)})</summary>"
+                         f"<pre>{html.escape(json.dumps(config, indent=2, sort_keys=True, default=str))}</pre>"
+                         "</details>")
     if plots:
         parts.append("<h2>Plots</h2>")
         for name, path in plots.items():

@@ -4,17 +4,24 @@
   sequence, as in the paper's figures; failed frames are left out of a method's line.
 - `plot_error_cdfs`: cumulative distribution of translation and rotation error per method over
   all query frames; failed frames count as infinite error, so a curve tops out below 1.
+- `plot_error_along_route`: per query sequence, one top-view panel per method with the estimated
+  positions coloured by translation error (as `evo_ape --plot_mode xy` colours the trajectory).
+- `plot_error_over_frames`: per query sequence, translation error against frame index per method
+  (log scale; failed frames marked on the axis).
+- `plot_pareto`: every method of a run by median latency (x) and error (y), marker area by
+  storage; the Pareto front (no other method is both faster and more accurate) is joined.
 - `plot_scaling`: query latency and storage against map size (log-log) from a scale.json result.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from locbench.reports.runfolder import RunResults, file_stem, read_frames, read_kitti_poses
+from locbench.reports.runfolder import RunResults, file_stem, read_frames, read_kitti_poses, stat
 
 MAX_POINTS_PER_LINE = 5000  # thin long trajectories so the PNGs stay small
 
@@ -95,6 +102,134 @@ def plot_trajectories(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
     return written
 
 
+def _sequence_errors(run: RunResults, method: str, sequence: str) -> dict | None:
+    """frame (K,), ok (K,), translation error (K,, NaN where failed), x, y (K,) of one sequence."""
+    frames = _frames_or_none(run, method, sequence)
+    if frames is None or "translation_error_m" not in frames:
+        return None
+    t = frames["translation_error_m"]
+    ok = (frames["status"] == "ok") if "status" in frames else np.isfinite(t)
+    ok = ok & np.isfinite(t)
+    index = frames["frame"] if "frame" in frames else np.arange(len(t))
+    return {"frame": index, "ok": ok, "t": t, "x": frames.get("tx", np.full(len(t), np.nan)),
+            "y": frames.get("ty", np.full(len(t), np.nan))}
+
+
+def plot_error_along_route(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
+    """One PNG per query sequence: a top-view panel per method, estimates coloured by translation
+    error (m, one colour scale for all panels), ground truth in grey. Returns name -> path."""
+    plt = _pyplot()
+    from matplotlib.colors import LogNorm
+
+    out = Path(out_dir)
+    written: dict[str, Path] = {}
+    for sequence in run.sequence_names:
+        panels = {m: _sequence_errors(run, m, sequence) for m in run.methods if run.methods[m].ok}
+        panels = {m: p for m, p in panels.items() if p is not None and p["ok"].any()}
+        if not panels:
+            continue
+        errors = np.concatenate([p["t"][p["ok"]] for p in panels.values()])
+        norm = LogNorm(vmin=max(float(errors.min()), 1e-3), vmax=max(float(errors.max()), 2e-3))
+        gt = _ground_truth_xy(run, sequence)
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels) + 1, 4.2), dpi=100, squeeze=False)
+        scatter = None
+        for ax, (method, p) in zip(axes[0], panels.items()):
+            if gt is not None and len(gt):
+                g = _thin(gt)
+                ax.plot(g[:, 0], g[:, 1], color="0.75", linewidth=1.0, zorder=1)
+            ok = p["ok"]
+            scatter = ax.scatter(p["x"][ok], p["y"][ok], c=np.maximum(p["t"][ok], 1e-3), s=9, cmap="viridis",
+                                 norm=norm, zorder=2)
+            ax.set_title(f"{method}", fontsize=9)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel("x (m)")
+            ax.grid(True, alpha=0.3)
+        axes[0][0].set_ylabel("y (m)")
+        fig.colorbar(scatter, ax=list(axes[0]), label="translation error (m)", shrink=0.9)
+        fig.suptitle(f"{sequence}: error along the route")
+        name = f"error_route_{file_stem(sequence)}"
+        written[name] = _save(fig, out / f"{name}.png", tight=False)
+    return written
+
+
+def plot_error_over_frames(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
+    """One PNG per query sequence: translation error (m, log scale) against frame index, one line
+    per method; failed frames are marked with an x at the bottom. Returns name -> path."""
+    plt = _pyplot()
+    out = Path(out_dir)
+    written: dict[str, Path] = {}
+    for sequence in run.sequence_names:
+        lines = {m: _sequence_errors(run, m, sequence) for m in run.methods if run.methods[m].ok}
+        lines = {m: p for m, p in lines.items() if p is not None and len(p["t"])}
+        if not lines:
+            continue
+        fig, ax = plt.subplots(figsize=(8, 3.6), dpi=100)
+        for method, p in lines.items():
+            t = np.where(p["ok"], np.maximum(p["t"], 1e-3), np.nan)
+            (line,) = ax.plot(p["frame"], t, linewidth=1.0, label=method)
+            failed = ~p["ok"]
+            if failed.any():
+                ax.plot(p["frame"][failed], np.full(int(failed.sum()), 1e-3), "x", color=line.get_color())
+        ax.set_yscale("log")
+        ax.set_xlabel("frame")
+        ax.set_ylabel("translation error (m)")
+        ax.set_title(f"{sequence}: error against frame (x = failed)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+        name = f"error_frames_{file_stem(sequence)}"
+        written[name] = _save(fig, out / f"{name}.png")
+    return written
+
+
+def pareto_front(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points (latency, error) no other point beats in both (lower is better),
+    sorted by latency."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def plot_pareto(run: RunResults, out_path: str | Path) -> Path | None:
+    """Accuracy against latency against storage of every successful method (single-shot and
+    sequential alike): x = median latency (ms), y = the run's error statistic (m), marker area
+    by storage, the Pareto front joined. None when fewer than one method has all three."""
+    plt = _pyplot()
+    from locbench.reports.tables import format_bytes
+
+    statistic = run.error_statistic
+    rows = []
+    for name, m in run.methods.items():
+        latency = stat(m.summary, "latency_ms", "p50") if m.ok else None
+        error = stat(m.summary, "translation_error_m", statistic) if m.ok else None
+        if latency is not None and error is not None:
+            rows.append((name, latency, max(error, 1e-3), m.storage_bytes))
+    if not rows:
+        return None
+    storages = [r[3] for r in rows if r[3]]
+    largest = max(storages) if storages else 1.0
+    fig, ax = plt.subplots(figsize=(6.8, 4.8), dpi=100)
+    for name, latency, error, storage in rows:
+        size = 40 + 600 * math.sqrt((storage or 0) / largest)
+        ax.scatter([latency], [error], s=size, alpha=0.55)
+        ax.annotate(f"{name}\n{format_bytes(storage)}", (latency, error), fontsize=8,
+                    xytext=(6, 6), textcoords="offset points")
+    front = pareto_front([(r[1], r[2]) for r in rows])
+    ax.plot([rows[i][1] for i in front], [rows[i][2] for i in front], "k--", linewidth=1, label="Pareto front")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("median latency per scan (ms)")
+    ax.set_ylabel(f"{statistic} translation error (m)")
+    ax.margins(x=0.35, y=0.35)
+    ax.set_title("Accuracy vs latency vs storage (marker area ~ storage)", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(fig, out_path)
+
+
 def _method_errors(run: RunResults, method: str) -> tuple[np.ndarray, np.ndarray, int]:
     """Translation and rotation errors of all query frames of a method (failed = inf), frames."""
     ts, rs = [], []
@@ -148,10 +283,11 @@ def plot_error_cdfs(run: RunResults, out_path: str | Path) -> Path | None:
     return _save(fig, out_path)
 
 
-def _save(fig, out_path: str | Path) -> Path:
+def _save(fig, out_path: str | Path, *, tight: bool = True) -> Path:
     """Lay out, write and close a figure; returns the PNG's path."""
     plt = _pyplot()
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)

@@ -23,13 +23,16 @@ def report_data(run: RunResults) -> dict:
 
 
 def write_plots(run: RunResults, plots_dir: Path) -> dict[str, Path]:
-    """Trajectory and error-CDF PNGs of a run; returns name -> path."""
+    """Trajectory, error-along-route, error-per-frame, error-CDF and Pareto PNGs; name -> path."""
     from locbench.reports import plots
 
     written = plots.plot_trajectories(run, plots_dir)
-    cdf = plots.plot_error_cdfs(run, plots_dir / "error_cdf.png")
-    if cdf is not None:
-        written["error_cdf"] = cdf
+    written.update(plots.plot_error_along_route(run, plots_dir))
+    written.update(plots.plot_error_over_frames(run, plots_dir))
+    for name, plot in (("error_cdf", plots.plot_error_cdfs), ("pareto", plots.plot_pareto)):
+        path = plot(run, plots_dir / f"{name}.png")
+        if path is not None:
+            written[name] = path
     return written
 
 

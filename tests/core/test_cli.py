@@ -33,3 +33,17 @@ def test_bad_usage_and_input_exit_2(folder_dataset, tmp_path, capsys):
 def test_resume_needs_a_run_folder(tmp_path, capsys):
     assert main(["run", "--resume", str(tmp_path)]) == 2
     assert "no config.yaml" in capsys.readouterr().err
+
+
+def test_output_that_is_not_a_terminal_is_markdown_and_never_truncated(folder_dataset, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--methods", "mean-pose", "--dataset", f"folder:{folder_dataset}", "--map", "map",
+                 "--query", "query", "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["show", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| Method | Kind | p50 ms |" in text and "…" not in text
+    assert main(["plugins"]) == 0
+    text = capsys.readouterr().out
+    assert "| plugin | source | package | version | registered | location |" in text
+    assert "locbench_baselines/plugin.py" in text and "…" not in text

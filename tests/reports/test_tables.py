@@ -119,3 +119,62 @@ def test_a_corrupt_pose_file_skips_plots_but_writes_the_tables(run_dir):
     with pytest.warns(UserWarning, match="plots skipped"):
         paths = write_reports(run_dir)
     assert paths["markdown"].is_file() and "kiss" in paths["markdown"].read_text()
+
+
+def test_new_plots_are_written_and_linked_only_when_they_exist(run_dir):
+    paths = write_reports(run_dir)
+    for key in ("plot:error_route_full6", "plot:error_frames_town__loop2", "plot:pareto"):
+        assert paths[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", key
+    from locbench.reports.markdown import render_markdown
+
+    run = load_run(run_dir)
+    md = render_markdown(run, {"gone": run_dir / "reports" / "plots" / "missing.png"})
+    assert "missing.png" not in md and "![" not in md
+
+
+def test_pareto_front_keeps_methods_no_other_beats_in_both():
+    from locbench.reports.plots import pareto_front
+
+    # (latency, error): b is slower and worse than a; c is slow but the most accurate
+    assert pareto_front([(1.0, 0.5), (2.0, 0.6), (10.0, 0.003)]) == [0, 2]
+
+
+def test_html_shows_method_configs_and_escapes_names(tmp_path):
+    root = write_run(tmp_path / "r", {"<script>x|y</script>": {"error_m": 1.0}})
+    data = json.loads((root / "results.json").read_text())
+    data["methods"]["<script>x|y</script>"]["config"] = {"bins": 32, "note": "<b>"}
+    (root / "results.json").write_text(json.dumps(data))
+    paths = write_reports(root, with_plots=False)
+    html = paths["html"].read_text()
+    assert "Method configs" in html and "&quot;bins&quot;: 32" in html
+    assert "<script>" not in html and "&lt;script&gt;" in html
+    md = paths["markdown"].read_text()
+    assert "<script>" not in md and "&lt;script&gt;x\\|y&lt;/script&gt;" in md
+
+
+def test_failed_method_error_text_cannot_break_the_markdown(tmp_path):
+    root = write_run(tmp_path / "r", {"m": {"error_m": 1.0}}, failed_methods=("m",))
+    data = json.loads((root / "results.json").read_text())
+    data["methods"]["m"]["error"] = "Traceback\n```\n</details><img src=x onerror=alert(1)>"
+    (root / "results.json").write_text(json.dumps(data))
+    from locbench.reports.markdown import render_markdown
+
+    md = render_markdown(load_run(root))
+    assert "<summary>m: &lt;/details&gt;&lt;img" in md
+    assert "\n````\n" in md  # the fence outgrows the backticks inside the error
+
+
+def test_small_errors_print_in_millimetres_and_seeds_print_intervals(tmp_path):
+    from locbench.reports.tables import error_table, format_metres
+
+    assert format_metres(0.0033) == "3.3 mm" and format_metres(0.475) == "0.475 m" and format_metres(29.1) == "29.10 m"
+    root = write_run(tmp_path / "r", {"icp": {"error_m": 0.003}})
+    data = json.loads((root / "results.json").read_text())
+    summary = data["methods"]["icp"]["summary"]["translation_error_m"]
+    summary["ci95"] = {"mean": [summary["mean"] - 0.001, summary["mean"] + 0.001]}
+    (root / "results.json").write_text(json.dumps(data))
+    (root / "manifest.json").write_text(json.dumps({"seeds": [0, 1, 2]}))
+    table = error_table(load_run(root))
+    assert table.rows[0][1].endswith("mm ± 1.0 mm")
+    assert any("3 seeds (0, 1, 2)" in note for note in table.notes)
+    assert "0.00 m" not in table_to_markdown(accuracy_tables(load_run(root))[0])
