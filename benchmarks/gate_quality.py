@@ -1,6 +1,7 @@
 """How often is the regression gate (`locbench compare`) right on this machine? Prints JSON.
 
-What it does (about 5-8 minutes on 2 shared cores with the quick town and fits cached):
+What it does (about 3 minutes of runs on 2 idle cores with the quick town and fits cached, 10+
+minutes when other jobs load the machine; judging the pairs adds 2-5 minutes):
 1. Real runs, each in its own process, of `scancontext,icp` on the quick town, 40 frames per
    query sequence (4 sequences, 160 frames per method), 1 thread, seed 0, through the wrapper
    plugin `benchmarks/gate_seeded_plugin.py` (`gate-seeded`, registered with
@@ -12,15 +13,20 @@ What it does (about 5-8 minutes on 2 shared cores with the quick town and fits c
    The runs are interleaved in time (baseline, latency, offset, recall, baseline, ...), as the
    example CI workflow measures baseline and current in one job.
 2. Pairs, each judged by `locbench.reports.compare.compare_runs` with the default rules:
-     identical pairs  - every unordered pair of distinct baseline runs (B_i, B_j), i < j;
+     identical pairs  - every ordered pair of distinct baseline runs (B_i, B_j), i != j (both
+                        orders, since the machine's load drifts);
      regression pairs - every (B_i, X_j) of a baseline run and a run of that regression.
-   Pairs share runs, so they are not independent draws: with 7 baseline runs and 3 of each
-   regression there are 21 pairs of each kind from 16 runs.
+   Pairs share runs, so they are not independent draws: with 8 baseline runs and 3 of each
+   regression there are 56 identical pairs and 24 pairs of each regression from 17 runs.
+   No run folder is rewritten: every regression was measured by a real run of the wrapper.
 3. Reports the false-alarm rate (identical pairs that failed) and each detection rate
    (regression pairs that failed), with the checks that fired. Targets: false alarms <= 5 %,
    detection >= 95 %.
 
-    python benchmarks/gate_quality.py [--baselines 7] [--regressed 3] [--out DIR] [--keep]
+The JSON also gives each run's median CPU and wall time per method (the run-to-run noise) and the
+false-alarm and latency-detection rates for other minimum latency effects (`latency_limit_sweep`).
+
+    python benchmarks/gate_quality.py [--baselines 8] [--regressed 3] [--out DIR [--reuse]] [--spawn]
 """
 
 from __future__ import annotations
@@ -47,13 +53,16 @@ VARIANTS: dict[str, dict[str, dict]] = {
     "offset": {"scancontext": {"offset_m": 0.1}, "icp": {"offset_m": 0.1}},
     "recall": {"icp": {"miss_every": 20, "miss_offset_m": 0.3}},
 }
+# Not part of the rates: the CI user's check of the example workflow (`--one-run DIR --variant
+# plugin-change`): a plugin change that costs 30 ms more per icp call and moves icp's answers 0.5 m.
+EXTRA_VARIANTS: dict[str, dict[str, dict]] = {"plugin-change": {"icp": {"extra_ms": 30.0, "offset_m": 0.5}}}
 TARGET_FALSE_ALARM = 0.05
 TARGET_DETECTION = 0.95
 
 
 def run_config(variant: str, *, frames: int = 40, threads: int = 1) -> dict:
     """The run config of one variant: each method wrapped by gate-seeded under its own name."""
-    changes = VARIANTS[variant]
+    changes = {**VARIANTS, **EXTRA_VARIANTS}[variant]
     return {"name": f"gate-{variant}", "dataset": "synthetic-town", "size": "quick", "seed": 0,
             "threads": threads, "max_query_frames": frames, "reports": False,
             "methods": [{"name": m, "localizer": "gate-seeded", "config": {"inner": m, **changes.get(m, {})}}
@@ -160,7 +169,8 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="keep the run folders here")
     parser.add_argument("--reuse", action="store_true", help="judge the run folders already in --out")
     parser.add_argument("--one-run", type=Path, default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--variant", default="baseline", choices=sorted(VARIANTS), help=argparse.SUPPRESS)
+    parser.add_argument("--variant", default="baseline", choices=sorted({**VARIANTS, **EXTRA_VARIANTS}),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one_run is not None:
         one_run(args.one_run, args.variant, args.frames)
@@ -183,7 +193,8 @@ def main() -> int:
         runs[variant].append(folder)
     run_seconds = time.perf_counter() - start
 
-    pairs = {"identical": list(itertools.combinations(runs["baseline"], 2))}
+    # both orders: the machine's load drifts, so (earlier, later) alone would test one direction only
+    pairs = {"identical": list(itertools.permutations(runs["baseline"], 2))}
     pairs.update({v: list(itertools.product(runs["baseline"], runs[v])) for v in VARIANTS if v != "baseline"})
     defaults = GateRules()
     report: dict = {"benchmark": "gate_quality", "methods": list(METHODS), "frames_per_sequence": args.frames,

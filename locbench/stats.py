@@ -143,6 +143,8 @@ def paired_comparison(baseline, current, statistic: str | Statistic = "mean", *,
     fn = STATISTICS[statistic] if isinstance(statistic, str) else statistic
     label = name or (statistic if isinstance(statistic, str) else getattr(statistic, "__name__", "statistic"))
     base_value, cur_value = float(fn(b)), float(fn(c))
+    if np.array_equal(b, c, equal_nan=True):  # every resample differs by exactly 0
+        return PairedComparison(label, int(b.size), base_value, cur_value, 0.0, (0.0, 0.0), 1.0)
     draws = _resampled(c, b, fn, resamples, seed)
     alpha = (1 - confidence) / 2
     interval = (float(np.quantile(draws, alpha)), float(np.quantile(draws, 1 - alpha)))

@@ -240,10 +240,10 @@ def _flat(prefix: str, value: Any) -> dict[str, Any]:
 
 
 def config_differences(a: dict, b: dict, *, ignored: frozenset = frozenset()) -> list[str]:
-    """'key: A -> B' for every (nested) key whose value differs."""
+    """'key: A → B' for every (nested) key whose value differs."""
     fa = _flat("", {k: v for k, v in a.items() if k not in ignored})
     fb = _flat("", {k: v for k, v in b.items() if k not in ignored})
-    return [f"{key}: {_describe(fa.get(key, '(unset)'))} -> {_describe(fb.get(key, '(unset)'))}"
+    return [f"{key}: {_describe(fa.get(key, '(unset)'))} → {_describe(fb.get(key, '(unset)'))}"
             for key in sorted(set(fa) | set(fb)) if fa.get(key, "(unset)") != fb.get(key, "(unset)")]
 
 
@@ -375,7 +375,8 @@ def _error_check(method: str, metric: str, unit: str, base: np.ndarray, cur: np.
                  floor: float, rules: GateRules) -> Check:
     from locbench.stats import paired_comparison
 
-    limit = f"+{100 * rules.max_error_increase:g}% and +{floor:g} {unit}, significant; or all of the interval > +{floor:g} {unit}"
+    limit = (f"+{100 * rules.max_error_increase:g}% and +{floor:g} {unit}, significant; "
+             f"or the whole interval above +{floor:g} {unit}")
     if base.size == 0:
         return Check(method, metric, INFO, unit=unit, limit=limit, note="no frame localized in both runs")
     pc = paired_comparison(base, cur, statistic, resamples=rules.resamples, seed=rules.seed)
@@ -403,7 +404,7 @@ def _points_check(method: str, metric: str, base: np.ndarray, cur: np.ndarray, l
     from locbench.stats import paired_comparison
 
     word = "drop" if higher_is_better else "growth"
-    limit = f"{word} > {100 * limit_points:g} pts, significant"
+    limit = f"{word} over {100 * limit_points:g} pts, significant"
     if base.size == 0:
         return Check(method, metric, INFO, unit="%", limit=limit, note="no common frames")
     pc = paired_comparison(base.astype(float), cur.astype(float), "mean", resamples=rules.resamples,
@@ -445,7 +446,7 @@ def _latency_check(method: str, measure: str, base: np.ndarray, cur: np.ndarray,
     label = "CPU time" if measure == "cpu" else "wall time"
     metric = f"latency p50, {label}"
     limit = (f"+{100 * rules.max_latency_increase:g}% and +{rules.latency_floor_ms:g} ms, "
-             f"Mann-Whitney p < {rules.latency_alpha:g}")
+             f"Mann-Whitney p under {rules.latency_alpha:g}")
     try:
         lc = latency_comparison(base, cur, resamples=rules.resamples, seed=rules.seed)
     except ValueError as exc:
@@ -514,7 +515,7 @@ def _compare_method(name: str, base: MethodResult, cur: MethodResult, base_run: 
         b_pr, c_pr = stat(base.summary, "place_recognition", key), stat(cur.summary, "place_recognition", key)
         if b_pr is None and c_pr is None:
             continue
-        limit = f"drop > {100 * rules.max_recall_drop:g} pts"
+        limit = f"drop over {100 * rules.max_recall_drop:g} pts"
         if b_pr is None or c_pr is None:
             checks.append(Check(name, label, REGRESSION if c_pr is None else INFO, b_pr, c_pr, unit="%", limit=limit,
                                 note="not in the current run" if c_pr is None else "new in the current run"))
@@ -599,7 +600,7 @@ def compare_runs(baseline: RunResults, current: RunResults, rules: GateRules | N
             differences = config_differences(base.raw.get("config") or {}, cur.raw.get("config") or {})
             comparison.config_differences += [f"{name}: {d}" for d in differences]
             if base.localizer != cur.localizer:
-                comparison.config_differences.append(f"{name}: localizer {base.localizer} -> {cur.localizer}")
+                comparison.config_differences.append(f"{name}: localizer {base.localizer} → {cur.localizer}")
             comparison.checks.extend(_compare_method(name, base, cur, baseline, current, rules, refusals))
     if refusals and not rules.allow_differences:
         _refuse(refusals)

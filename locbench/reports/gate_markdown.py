@@ -58,7 +58,7 @@ def format_interval(check: Check) -> str:
 def _p(check: Check) -> str:
     if check.p_value is None:
         return "–"
-    return f"{check.p_value:.2g}" if check.p_value >= 1e-4 else "<1e-4"
+    return f"{check.p_value:.2g}" if check.p_value >= 1e-4 else f"{check.p_value:.0e}"
 
 
 def _table(checks: list[Check]) -> list[str]:

@@ -285,7 +285,7 @@ def test_a_missing_fingerprint_is_a_warning_and_method_config_differences_are_st
     comparison = compare_runs(load_run(pair[0]), load_run(pair[1]))
     assert comparison.passed
     assert any("no dataset content fingerprint" in w for w in comparison.warnings)
-    assert comparison.config_differences == ['pointloc: epochs: "(unset)" -> 3']
+    assert comparison.config_differences == ['pointloc: epochs: "(unset)" → 3']
     assert "Method configs differ" in comparison.to_markdown()
 
 
