@@ -2,7 +2,7 @@
 
 What it does (about 3 minutes of runs on 2 idle cores with the quick town and fits cached, 10+
 minutes when other jobs load the machine; judging the pairs adds 2-5 minutes):
-1. Real runs, each in its own process, of `scancontext,icp` on the quick town, 40 frames per
+1. Real runs, each in its own process (`--in-process`: all in this one), of `scancontext,icp` on the quick town, 40 frames per
    query sequence (4 sequences, 160 frames per method), 1 thread, seed 0, through the wrapper
    plugin `benchmarks/gate_seeded_plugin.py` (`gate-seeded`, registered with
    `load_plugins(extra_plugins=...)`; the built-ins are not edited). Variants:
@@ -26,7 +26,7 @@ minutes when other jobs load the machine; judging the pairs adds 2-5 minutes):
 The JSON also gives each run's median CPU and wall time per method (the run-to-run noise) and the
 false-alarm and latency-detection rates for other minimum latency effects (`latency_limit_sweep`).
 
-    python benchmarks/gate_quality.py [--baselines 8] [--regressed 3] [--out DIR [--reuse]] [--spawn]
+    python benchmarks/gate_quality.py [--baselines 8] [--regressed 3] [--out DIR [--reuse]] [--in-process]
 """
 
 from __future__ import annotations
@@ -165,7 +165,8 @@ def main() -> int:
     parser.add_argument("--baselines", type=int, default=8)
     parser.add_argument("--regressed", type=int, default=3, help="runs of each regression")
     parser.add_argument("--frames", type=int, default=40)
-    parser.add_argument("--spawn", action="store_true", help="each run in a fresh process (as CI runs it)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="all runs in this process (faster; default: each run in a fresh process, as CI runs it)")
     parser.add_argument("--out", type=Path, default=None, help="keep the run folders here")
     parser.add_argument("--reuse", action="store_true", help="judge the run folders already in --out")
     parser.add_argument("--one-run", type=Path, default=None, help=argparse.SUPPRESS)
@@ -189,7 +190,7 @@ def main() -> int:
         folder = root / f"{variant}-{i}"
         if not (args.reuse and (folder / "results.json").is_file()):
             shutil.rmtree(folder, ignore_errors=True)
-            (spawn_run if args.spawn else run_here)(folder, variant, args.frames)
+            (run_here if args.in_process else spawn_run)(folder, variant, args.frames)
         runs[variant].append(folder)
     run_seconds = time.perf_counter() - start
 
@@ -198,7 +199,7 @@ def main() -> int:
     pairs.update({v: list(itertools.product(runs["baseline"], runs[v])) for v in VARIANTS if v != "baseline"})
     defaults = GateRules()
     report: dict = {"benchmark": "gate_quality", "methods": list(METHODS), "frames_per_sequence": args.frames,
-                    "runs": {v: len(p) for v, p in runs.items()}, "in_process": not args.spawn,
+                    "runs": {v: len(p) for v, p in runs.items()}, "in_process": args.in_process,
                     "run_seconds_total": round(run_seconds, 1), "load_average": os.getloadavg(),
                     "latency_spread": latency_spread(runs["baseline"] + runs["latency"]),
                     "default_rules": judge_all(pairs, defaults)}
