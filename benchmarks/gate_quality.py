@@ -19,7 +19,11 @@ minutes when other jobs load the machine; judging the pairs adds 2-5 minutes):
    Pairs share runs, so they are not independent draws: with 8 baseline runs and 3 of each
    regression there are 56 identical pairs and 24 pairs of each regression from 17 runs.
    No run folder is rewritten: every regression was measured by a real run of the wrapper.
-3. Reports the false-alarm rate (identical pairs that failed) and each detection rate
+3. Also (`--interleaved-runs`, 5): runs of `gate-interleaved`, which times the baseline, a second
+   baseline and the +25 % variant frame by frame in one process; each query sequence of each run
+   is one identical and one latency pair, judged by the gate's latency rule. This is what measuring
+   two variants interleaved in one job buys, reported apart (`interleaved_in_one_process`).
+4. Reports the false-alarm rate (identical pairs that failed) and each detection rate
    (regression pairs that failed), with the checks that fired. Targets: false alarms <= 5 %,
    detection >= 95 %.
 
@@ -60,6 +64,18 @@ TARGET_FALSE_ALARM = 0.05
 TARGET_DETECTION = 0.95
 
 
+INTERLEAVED_VARIANTS = {"scancontext": {"a": {}, "b": {}},
+                        "icp": {"a": {}, "b": {}, "latency": {"latency_factor": 1.25}}}
+
+
+def interleaved_config(*, frames: int = 40, threads: int = 1) -> dict:
+    """One run timing variants of each method frame by frame in one process (gate-interleaved)."""
+    return {"name": "gate-interleaved", "dataset": "synthetic-town", "size": "quick", "seed": 0,
+            "threads": threads, "max_query_frames": frames, "reports": False,
+            "methods": [{"name": m, "localizer": "gate-interleaved", "config": {"inner": m, "variants": v}}
+                        for m, v in INTERLEAVED_VARIANTS.items()]}
+
+
 def run_config(variant: str, *, frames: int = 40, threads: int = 1) -> dict:
     """The run config of one variant: each method wrapped by gate-seeded under its own name."""
     changes = {**VARIANTS, **EXTRA_VARIANTS}[variant]
@@ -70,7 +86,7 @@ def run_config(variant: str, *, frames: int = 40, threads: int = 1) -> dict:
 
 
 def one_run(out: Path, variant: str, frames: int) -> None:
-    """Run one variant into `out` (in this process)."""
+    """Run one variant (or "interleaved") into `out` (in this process)."""
     from gate_seeded_plugin import PLUGIN
 
     from locbench.config import build_config
@@ -78,7 +94,8 @@ def one_run(out: Path, variant: str, frames: int) -> None:
     from locbench.runner import RunConfig, run_benchmark
 
     loaded = load_plugins(extra_plugins=[PLUGIN])
-    config = build_config(RunConfig, run_config(variant, frames=frames), where=f"gate_quality {variant}")
+    values = interleaved_config(frames=frames) if variant == "interleaved" else run_config(variant, frames=frames)
+    config = build_config(RunConfig, values, where=f"gate_quality {variant}")
     run_benchmark(config, registry=loaded.registry, out_dir=out, progress=False, plugins=loaded.plugins)
 
 
@@ -139,6 +156,36 @@ def judge_all(pairs: dict[str, list[tuple[Path, Path]]], rules) -> dict:
     return out
 
 
+def interleaved_rates(folders: list[Path], rules) -> dict:
+    """False alarms and +25 % detection when the variants were timed frame by frame in one process:
+    each (run, query sequence) gives one identical pair (icp a/b and scancontext a/b) and one
+    latency pair (icp a/latency, scancontext a/b), judged by the gate's own latency rule
+    (`locbench.reports.compare.latency_check` on CPU time)."""
+    import numpy as np
+
+    from locbench.reports.compare import REGRESSION, latency_check
+    from locbench.reports.runfolder import load_run, read_frames
+
+    def cpu(frames: dict, variant: str) -> np.ndarray:
+        return np.array([float(v) if v not in ("", None) else np.nan for v in frames[f"cpu_ms@{variant}"]])
+
+    identical = latency = pairs = 0
+    for folder in folders:
+        run = load_run(folder)
+        for sequence in run.sequence_names:
+            frames = {m: read_frames(run.frames_path(m, sequence)) for m in INTERLEAVED_VARIANTS}
+            same = {m: latency_check(m, "cpu", cpu(f, "a"), cpu(f, "b"), rules, deciding=True).verdict == REGRESSION
+                    for m, f in frames.items()}
+            slower = latency_check("icp", "cpu", cpu(frames["icp"], "a"), cpu(frames["icp"], "latency"), rules,
+                                   deciding=True).verdict == REGRESSION
+            pairs += 1
+            identical += any(same.values())
+            latency += slower or same["scancontext"]
+    return {"pairs": pairs, "frames_per_pair": None if not folders else "one query sequence",
+            "false_alarm_rate": identical / pairs if pairs else None,
+            "latency_detection_rate": latency / pairs if pairs else None}
+
+
 def latency_spread(folders: list[Path]) -> dict:
     """Median per-frame time of each method in each run (ms), CPU and wall: the run-to-run noise."""
     import numpy as np
@@ -165,12 +212,14 @@ def main() -> int:
     parser.add_argument("--baselines", type=int, default=8)
     parser.add_argument("--regressed", type=int, default=3, help="runs of each regression")
     parser.add_argument("--frames", type=int, default=40)
+    parser.add_argument("--interleaved-runs", type=int, default=5,
+                        help="runs timing the variants frame by frame in one process (0: none)")
     parser.add_argument("--in-process", action="store_true",
                         help="all runs in this process (faster; default: each run in a fresh process, as CI runs it)")
     parser.add_argument("--out", type=Path, default=None, help="keep the run folders here")
     parser.add_argument("--reuse", action="store_true", help="judge the run folders already in --out")
     parser.add_argument("--one-run", type=Path, default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--variant", default="baseline", choices=sorted({**VARIANTS, **EXTRA_VARIANTS}),
+    parser.add_argument("--variant", default="baseline", choices=sorted({**VARIANTS, **EXTRA_VARIANTS, "interleaved": 0}),
                         help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one_run is not None:
@@ -192,6 +241,13 @@ def main() -> int:
             shutil.rmtree(folder, ignore_errors=True)
             (run_here if args.in_process else spawn_run)(folder, variant, args.frames)
         runs[variant].append(folder)
+    interleaved = []
+    for i in range(args.interleaved_runs):
+        folder = root / f"interleaved-{i}"
+        if not (args.reuse and (folder / "results.json").is_file()):
+            shutil.rmtree(folder, ignore_errors=True)
+            (run_here if args.in_process else spawn_run)(folder, "interleaved", args.frames)
+        interleaved.append(folder)
     run_seconds = time.perf_counter() - start
 
     # both orders: the machine's load drifts, so (earlier, later) alone would test one direction only
@@ -210,6 +266,8 @@ def main() -> int:
         sweep[f"{100 * limit:g}%"] = {"false_alarm_rate": rates["identical"]["false_alarm_rate"],
                                       "latency_detection_rate": rates["latency"]["detection_rate"]}
     report["latency_limit_sweep"] = sweep
+    if interleaved:
+        report["interleaved_in_one_process"] = interleaved_rates(interleaved, defaults)
     report["all_targets_met"] = all(e["target_met"] for e in report["default_rules"].values())
     report["seconds_total"] = round(time.perf_counter() - start, 1)
     if args.out is None:

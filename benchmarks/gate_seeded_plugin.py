@@ -15,6 +15,9 @@ Seeded regressions (all deterministic):
   `miss_offset_m` along x, so a method that localized it within the tightest recall threshold
   now misses it (with k = 20, a 5-point recall drop for a method at 100 %).
 Every call also reports its process CPU time as the `cpu_ms` frame diagnostic (a CSV column).
+
+`gate-interleaved` holds several such variants of one method in one process and times them frame
+by frame, alternating their order: the measurement a runner could make of two variants in one job.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from locbench.protocols import FitContext, Localizer
 from locbench.types import PointCloud, Pose, Sequence
 
 NAME = "gate-seeded"
+INTERLEAVED = "gate-interleaved"
 
 
 class SeededConfig(StrictModel):
@@ -103,6 +107,60 @@ class SeededLocalizer(Localizer):
         self.inner.load(directory)
 
 
+class InterleavedConfig(StrictModel):
+    inner: str = "icp"
+    variants: dict[str, dict[str, Any]] = Field(default_factory=lambda: {"a": {}, "b": {}})
+
+
+class InterleavedLocalizer(Localizer):
+    """Several seeded variants of one method measured frame by frame in one process: every call
+    runs each variant once, the order rotating from call to call, and reports each variant's CPU
+    time as the diagnostic `cpu_ms@<variant>`; it answers with the first variant's pose."""
+
+    def __init__(self, config: InterleavedConfig, registry):
+        super().__init__(config)
+        if not config.variants:
+            raise ValueError("gate-interleaved needs at least one variant")
+        self.variants = {name: SeededLocalizer(SeededConfig(inner=config.inner, **changes), registry)
+                         for name, changes in config.variants.items()}
+        self.first = next(iter(self.variants))
+        self._count = 0
+        self._cpu: dict[str, float] = {}
+
+    def fit(self, map_sequences: list[Sequence], context: FitContext) -> None:
+        for variant in self.variants.values():
+            variant.fit(map_sequences, context)
+
+    def reset(self, sequence: Sequence) -> None:
+        for variant in self.variants.values():
+            variant.reset(sequence)
+
+    def localize(self, cloud: PointCloud) -> Pose:
+        names = list(self.variants)
+        shift = self._count % len(names)
+        self._count += 1
+        poses = {}
+        for name in names[shift:] + names[:shift]:
+            poses[name] = self.variants[name].localize(cloud)
+            self._cpu[name] = self.variants[name]._cpu_ms
+        return poses[self.first]
+
+    def frame_diagnostics(self) -> dict:
+        return {f"cpu_ms@{name}": value for name, value in self._cpu.items()}
+
+    def storage_bytes(self) -> int:
+        return self.variants[self.first].storage_bytes()
+
+    def save(self, directory: Path) -> None:
+        for name, variant in self.variants.items():
+            (directory / name).mkdir()
+            variant.save(directory / name)
+
+    def load(self, directory: Path) -> None:
+        for name, variant in self.variants.items():
+            variant.load(directory / name)
+
+
 class _Plugin:
     """The pluggy plugin object handed to `load_plugins(extra_plugins=[(NAME, PLUGIN)])`."""
 
@@ -110,6 +168,8 @@ class _Plugin:
     def locbench_register_localizers(self, registry) -> None:
         registry.add_localizer(NAME, lambda config: SeededLocalizer(config, registry), SeededConfig,
                                description="wraps a method and seeds a known regression (gate benchmark)")
+        registry.add_localizer(INTERLEAVED, lambda config: InterleavedLocalizer(config, registry), InterleavedConfig,
+                               description="seeded variants of a method timed frame by frame in one process")
 
 
 PLUGIN = (NAME, _Plugin())

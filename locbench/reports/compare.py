@@ -439,7 +439,7 @@ def _hits(frames: MethodFrames, metres: float, degrees: float) -> np.ndarray:
         return frames.ok & (frames.translation_m <= metres) & (frames.rotation_deg <= degrees)
 
 
-def _latency_check(method: str, measure: str, base: np.ndarray, cur: np.ndarray, rules: GateRules, *,
+def latency_check(method: str, measure: str, base: np.ndarray, cur: np.ndarray, rules: GateRules, *,
                    deciding: bool) -> Check:
     from locbench.stats import latency_comparison
 
@@ -531,7 +531,7 @@ def _compare_method(name: str, base: MethodResult, cur: MethodResult, base_run: 
         samples = (bf.cpu_ms, cf.cpu_ms) if option == "cpu" else (bf.latency_ms, cf.latency_ms)
         if samples[0] is None or samples[1] is None:
             continue
-        checks.append(_latency_check(name, option, samples[0], samples[1], rules, deciding=option == measure))
+        checks.append(latency_check(name, option, samples[0], samples[1], rules, deciding=option == measure))
     checks.append(_storage_check(name, base.storage_bytes, cur.storage_bytes, rules))
     if both.any():
         moved = np.linalg.norm(cf.position[both] - bf.position[both], axis=1)
