@@ -63,7 +63,7 @@ jobs:
         run: |
           set -u
           run() {  # run WHICH OUT: a failed method is recorded in OUT (exit 1), anything else stops
-            if [ "$1" = base ]; then pp="$PWD/../base:$PWD/../base/plugins"; else pp=""; fi
+            if [ "$1" = base ]; then pp="$PWD/../base:$PWD/../base/plugins"; else pp="$PWD:$PWD/plugins"; fi
             set +e
             PYTHONPATH="$pp" python -m locbench.cli run --methods "$LOCBENCH_METHODS" $LOCBENCH_ARGS --out "$2"
             code=$?
