@@ -36,9 +36,14 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version_cal
 
 
 def _console():
+    """stdout as rich sees it; when stdout is not a terminal (a CI log, a pipe) tables are printed
+    as plain Markdown instead (see `locbench.reports.tables.print_table`), never cut to 80 columns."""
     from rich.console import Console
 
     return Console(stderr=False, highlight=False, soft_wrap=True)
+
+
+PROGRESS_HELP = "Progress bars on a terminal, a line every 30 s otherwise; --no-progress: none."
 
 
 def _split_list(value: Optional[str]) -> Optional[list[str]]:
@@ -131,6 +136,7 @@ def run(
     max_frames: Optional[int] = typer.Option(None, "--max-frames", help="At most this many frames per query sequence."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists; keep nothing."),
     strict_plugins: bool = typer.Option(False, "--strict-plugins", help="Fail when any plugin fails to load."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help=PROGRESS_HELP),
 ) -> None:
     """Fit and run methods on a dataset; write the run folder and print the tables."""
     from locbench.runner import load_run_config, select_methods
@@ -166,7 +172,7 @@ def run(
     console = _console()
     try:
         outcome = run_benchmark(run_config, registry=loaded.registry, out_dir=out, resume=resume is not None,
-                                plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+                                progress=progress, plugins=loaded.plugins, echo=lambda msg: console.print(f"[dim]{msg}[/dim]"))
     except KeyboardInterrupt:
         typer.echo("Interrupted: results written so far are kept; continue with --resume RUN_DIR.", err=True)
         raise typer.Exit(130) from None
@@ -192,7 +198,7 @@ def run(
         raise typer.Exit(1)
 
 
-def _print_tables(run_dir: Path, console) -> None:
+def _print_tables(run_dir, console) -> None:
     from locbench.reports.tables import print_tables
 
     print_tables(run_dir, console)
@@ -201,48 +207,41 @@ def _print_tables(run_dir: Path, console) -> None:
 @app.command()
 def show(run_dir: Path = typer.Argument(..., help="A run folder.")) -> None:
     """Print the tables of a finished run."""
-    from locbench.results import load_results
+    from locbench.reports.runfolder import load_run
 
-    load_results(run_dir)  # a clear error for a folder that is not a run
-    _print_tables(run_dir, _console())
+    run = load_run(run_dir)  # the guarded reader: a clear error for a folder that is not a run
+    _print_tables(run, _console())
 
 
 @app.command("list")
 def list_names() -> None:
     """List the registered methods and datasets."""
-    from rich.table import Table
+    from locbench.reports.tables import Table, print_table
 
     registry = _load_plugins().registry
     console = _console()
-    table = Table(title="Methods")
-    for col in ("method", "plugin", "description"):
-        table.add_column(col)
-    for name, spec in sorted(registry.localizers.items()):
-        table.add_row(name, spec.plugin, spec.description)
-    console.print(table)
-    table = Table(title="Datasets")
-    for col in ("dataset", "plugin", "select as", "description"):
-        table.add_column(col)
-    for name, spec in sorted(registry.datasets.items()):
-        table.add_row(name, spec.plugin, f"{name}:PATH" if spec.takes_path else name, spec.description)
-    console.print(table)
+    print_table(Table("Methods", ["method", "plugin", "description"],
+                      [[name, spec.plugin, spec.description] for name, spec in sorted(registry.localizers.items())]),
+                console)
+    print_table(Table("Datasets", ["dataset", "plugin", "select as", "description"],
+                      [[name, spec.plugin, f"{name}:PATH" if spec.takes_path else name, spec.description]
+                       for name, spec in sorted(registry.datasets.items())]), console)
 
 
 @app.command()
 def plugins() -> None:
     """List plugins: package version, where each came from, and what it registered."""
-    from rich.table import Table
+    from locbench.reports.tables import Table, print_table
 
     loaded = _load_plugins()
-    table = Table(title="Plugins")
-    for col in ("plugin", "source", "package", "version", "registered", "location"):
-        table.add_column(col)
+    rows = []
     for p in loaded.plugins:
         registered = ", ".join([*p.localizers, *(f"dataset {d}" for d in p.datasets)]) or "(nothing)"
-        table.add_row(p.name, p.source, p.distribution or "-", p.version or "-", registered, p.location or "-")
+        rows.append([p.name, p.source, p.distribution or "-", p.version or "-", registered, p.location or "-"])
     for b in loaded.broken:
-        table.add_row(b.name, "entry point", "-", "-", f"BROKEN: {b.message}", b.module)
-    _console().print(table)
+        rows.append([b.name, "entry point", "-", "-", f"BROKEN: {b.message}", b.module])
+    print_table(Table("Plugins", ["plugin", "source", "package", "version", "registered", "location"], rows),
+                _console())
 
 
 @app.command()
@@ -259,6 +258,7 @@ def train(
     threads: Optional[int] = typer.Option(None, "--threads", show_default="all cores", help="Threads of the fit."),
     device: Optional[str] = typer.Option(None, "--device", show_default="auto", help="auto, cpu or cuda."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Fit again even when a cached fit exists."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help=PROGRESS_HELP),
 ) -> None:
     """Fit one method on a dataset's map split (through the fit cache that `run` uses)."""
     from locbench.config import build_config
@@ -268,7 +268,7 @@ def train(
                            max_frames=None, map_=map_, val=val, query=None, query_every=None, no_cache=no_cache)
     entry = MethodEntry(name=method, config_file=str(config) if config else None)
     run_config = build_config(RunConfig, {**overrides, "methods": [entry.model_dump()]}, where="train options")
-    outcome = fit_only(run_config, method, registry=_load_plugins().registry)
+    outcome = fit_only(run_config, method, registry=_load_plugins().registry, progress=progress)
     console = _console()
     what = "loaded from the fit cache" if outcome.cached else f"fitted in {outcome.fit_seconds:.1f} s"
     console.print(f"{method}: {what}; storage {outcome.localizer.storage_bytes():,} bytes; "

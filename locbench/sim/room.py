@@ -19,7 +19,8 @@ from pydantic import Field
 from locbench.config import StrictModel, build_config
 from locbench.sim import meshes as M
 from locbench.geometry import xyzrpy_to_matrix
-from locbench.sim.render import progress_bar, render_sequence
+from locbench.progress import progress_bar
+from locbench.sim.render import render_sequence
 
 WORLD = "synthetic-room"
 ROOM_X, ROOM_Y, ROOM_Z = 5.0, 4.0, 2.6

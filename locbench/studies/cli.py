@@ -54,6 +54,8 @@ def scale_command(
     threads: Optional[int] = typer.Option(None, "--threads", min=1, show_default="all cores",
                                           help="Threads for every method."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default runs/scale-<time>)."),
+    progress: bool = typer.Option(True, "--progress/--no-progress",
+                                  help="Progress bars on a terminal, a line every 30 s otherwise; --no-progress: none."),
 ) -> None:
     """Fit methods on maps of growing size; report how query time and storage grow (O(1) vs O(n))."""
     from locbench.config import load_yaml
@@ -77,7 +79,7 @@ def scale_command(
 
         apply_threads(threads)
     data = registry.open_dataset(dataset, DatasetOptions(size="quick" if quick else "default", seed=seed,
-                                                         params=_parse_options(dataset_option)))
+                                                         progress=progress, params=_parse_options(dataset_option)))
     result = run_scaling_study(data, names, registry, options=options, method_configs=method_configs,
                                echo=lambda msg: typer.echo(msg, err=True))
     out_dir = out or Path("runs") / f"scale-{datetime.now().strftime('%Y%m%d-%H%M%S')}"

@@ -96,7 +96,8 @@ def write_run(root: Path, methods: dict | None = None, *, sequences=("full6", "t
                 est = gt + direction * t[:, None]
                 entry["sequences"][seq] = _stats(t, r, lat, ok, spec.get("retrieval", False),
                                                  spec.get("sequential", False))
-                folder = root / "frames" / m_name
+                m_stem = m_name.replace("/", "__")  # the run folder's file-name form
+                folder = root / "frames" / m_stem
                 folder.mkdir(parents=True, exist_ok=True)
                 stem = seq.replace("/", "__")
                 with (folder / f"{stem}.csv").open("w", newline="") as handle:
@@ -111,8 +112,8 @@ def write_run(root: Path, methods: dict | None = None, *, sequences=("full6", "t
                         writer.writerow(row + [*gt[i], 1, 0, 0, 0, 0.9])
                 poses = np.tile(np.eye(4), (int(ok.sum()), 1, 1))
                 poses[:, :3, 3] = est[ok]
-                (root / "poses" / m_name).mkdir(parents=True, exist_ok=True)
-                np.savetxt(root / "poses" / m_name / f"{m_name}.{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
+                (root / "poses" / m_stem).mkdir(parents=True, exist_ok=True)
+                np.savetxt(root / "poses" / m_stem / f"{m_stem}.{stem}.kitti.txt", poses[:, :3, :].reshape(-1, 12))
                 all_t.append(t), all_r.append(r), all_lat.append(lat), all_ok.append(ok)
             entry["summary"] = _stats(np.concatenate(all_t), np.concatenate(all_r), np.concatenate(all_lat),
                                       np.concatenate(all_ok), spec.get("retrieval", False),
