@@ -14,7 +14,8 @@ Seeded regressions (all deterministic):
 - `miss_every` k > 0: every k-th answer (1-based frame count per sequence) is moved by
   `miss_offset_m` along x, so a method that localized it within the tightest recall threshold
   now misses it (with k = 20, a 5-point recall drop for a method at 100 %).
-Every call also reports its process CPU time as the `cpu_ms` frame diagnostic (a CSV column).
+Every call also reports its process CPU time as the `wrapper_cpu_ms` frame diagnostic (the runner
+records its own `cpu_ms` column for every method).
 
 `gate-interleaved` holds several such variants of one method in one process and times them frame
 by frame, alternating their order: the measurement a runner could make of two variants in one job.
@@ -89,7 +90,7 @@ class SeededLocalizer(Localizer):
         return pose
 
     def frame_diagnostics(self) -> dict:
-        return {**dict(self.inner.frame_diagnostics()), "cpu_ms": self._cpu_ms}
+        return {**dict(self.inner.frame_diagnostics()), "wrapper_cpu_ms": self._cpu_ms}
 
     def last_candidates(self):
         return self.inner.last_candidates()

@@ -33,7 +33,7 @@ from locbench.geometry import quaternion_to_rotation, rotation_to_quaternion
 SCHEMA_VERSION = 1
 FRAME_COLUMNS = ("frame", "timestamp", "status", "reason", "latency_ms", "translation_error_m",
                  "rotation_error_deg", "tx", "ty", "tz", "qw", "qx", "qy", "qz",
-                 "gt_tx", "gt_ty", "gt_tz", "gt_qw", "gt_qx", "gt_qy", "gt_qz")
+                 "gt_tx", "gt_ty", "gt_tz", "gt_qw", "gt_qx", "gt_qy", "gt_qz", "cpu_ms")
 
 
 def safe_name(name: str) -> str:
@@ -123,6 +123,7 @@ class FrameRecord:
     gt: np.ndarray | None
     diagnostics: dict[str, Any] = field(default_factory=dict)
     candidates: np.ndarray | None = None  # (K, 3) retrieved map positions, best first
+    cpu_ms: float = float("nan")  # process CPU time of the localize() call (all its threads)
 
     @property
     def ok(self) -> bool:
@@ -200,7 +201,7 @@ class RunFolder:
                        extra_poses: dict[str, np.ndarray] | None = None, seed: int | None = None) -> None:
         """Write the frames CSV, candidates and pose files of one (method, sequence); the CSV last,
         since its presence marks the pair as done."""
-        diag_keys = sorted({k for r in records for k in r.diagnostics})
+        diag_keys = sorted({k for r in records for k in r.diagnostics} - set(FRAME_COLUMNS))
         if any(r.candidates is not None for r in records):
             arrays = {f"f{i}": (r.candidates if r.candidates is not None else np.zeros((0, 3)))
                       for i, r in enumerate(records)}
@@ -229,7 +230,7 @@ class RunFolder:
             writer.writerow([r.frame, repr(float(r.timestamp)), r.status, r.reason,
                              repr(float(r.latency_ms)), t_err, r_err,
                              *_pose_columns(r.est if r.ok else None), *_pose_columns(r.gt),
-                             *[r.diagnostics.get(k, "") for k in diag_keys]])
+                             repr(float(r.cpu_ms)), *[r.diagnostics.get(k, "") for k in diag_keys]])
         atomic_write_text(self.frames_path(method, sequence, seed), out.getvalue())
 
     def _write_poses(self, method: str, sequence: str, timestamps: list[float],
@@ -275,7 +276,7 @@ class RunFolder:
             records.append(FrameRecord(
                 frame=int(row[0]), timestamp=float(row[1]), status=row[2], reason=row[3],
                 latency_ms=float(row[4]), est=_columns_pose(row[7:14]), gt=_columns_pose(row[14:21]),
-                diagnostics=diagnostics, candidates=candidates.get(i)))
+                diagnostics=diagnostics, candidates=candidates.get(i), cpu_ms=float(row[21])))
         return records
 
     # -- per method ---------------------------------------------------------------------------

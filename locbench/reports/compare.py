@@ -212,7 +212,7 @@ def _fingerprint(run: RunResults) -> str | None:
 
 def _run_config(run: RunResults) -> dict:
     """config.yaml of the run (empty when absent): the settings that shape the measurement."""
-    path = run.path / "config.yaml"
+    path = run.config_path
     if not path.is_file():
         return {}
     from locbench.config import load_yaml

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from locbench.errors import ResultsError
-from locbench.results import safe_name
+from locbench.results import RunFolder, safe_name
 
 SUPPORTED_SCHEMA_VERSIONS = (1,)
 RESULTS_FILE = "results.json"
@@ -108,11 +108,16 @@ class RunResults:
             return cal
         return None
 
-    def frames_path(self, method: str, sequence: str) -> Path:
-        return self.path / "frames" / file_stem(method) / f"{file_stem(sequence)}.csv"
+    def frames_path(self, method: str, sequence: str, seed: int | None = None) -> Path:
+        return RunFolder(self.path).frames_path(method, sequence, seed)
 
-    def poses_path(self, method: str, sequence: str, fmt: str = "kitti") -> Path:
-        return self.path / "poses" / file_stem(method) / f"{file_stem(method)}.{file_stem(sequence)}.{fmt}.txt"
+    def poses_path(self, method: str, sequence: str, fmt: str = "kitti", seed: int | None = None) -> Path:
+        return RunFolder(self.path).poses_path(method, sequence, fmt, seed)
+
+    @property
+    def config_path(self) -> Path:
+        """config.yaml: the resolved run config."""
+        return self.path / "config.yaml"
 
     @property
     def reports_dir(self) -> Path:
@@ -202,7 +207,7 @@ def load_run(run_dir: str | Path) -> RunResults:
                       methods=methods, manifest=manifest, raw=data)
 
 
-FLOAT_COLUMNS = ("timestamp", "latency_ms", "translation_error_m", "rotation_error_deg",
+FLOAT_COLUMNS = ("timestamp", "latency_ms", "cpu_ms", "translation_error_m", "rotation_error_deg",
                  "tx", "ty", "tz", "qw", "qx", "qy", "qz",
                  "gt_tx", "gt_ty", "gt_tz", "gt_qw", "gt_qx", "gt_qy", "gt_qz")
 

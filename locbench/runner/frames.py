@@ -56,35 +56,39 @@ def _guarded(call: Callable[[], Any], deadline: Deadline) -> Any:
 
 
 def localize_frame(localizer: Localizer, cloud: PointCloud,
-                   deadline: Deadline) -> tuple[np.ndarray | None, str, float]:
-    """Run one timed localize() call. Returns (4x4 estimate or None, failure reason or '', ms).
+                   deadline: Deadline) -> tuple[np.ndarray | None, str, float, float]:
+    """Run one timed localize() call. Returns (4x4 estimate or None, failure reason or '', wall ms,
+    process CPU ms). CPU time counts every thread of the process and not time spent waiting for
+    the CPU, so it is steadier than wall time on a loaded machine.
 
     Raises MethodAbortedError when the method exits the process (SystemExit): the whole method
     fails, not the frame."""
     pose = None
-    elapsed = float("nan")
+    elapsed = cpu = float("nan")
     try:
         deadline.arm()
+        cpu_start = time.process_time()
         start = time.perf_counter()
         try:
             pose = localizer.localize(cloud)
         finally:
             elapsed = (time.perf_counter() - start) * 1000.0
+            cpu = (time.process_time() - cpu_start) * 1000.0
             deadline.disarm()
     except DeadlineExceeded:
-        return None, f"timeout: {deadline.message()}", elapsed
+        return None, f"timeout: {deadline.message()}", elapsed, cpu
     except SystemExit as exc:
         raise MethodAbortedError(f"localize() called sys.exit({exc.code!r})") from None
     except LocbenchError as exc:
-        return None, f"{type(exc).__name__}: {exc}", elapsed
+        return None, f"{type(exc).__name__}: {exc}", elapsed, cpu
     except Exception as exc:  # a bug in a localizer fails this frame, not the run
-        return None, f"crash: {type(exc).__name__}: {exc}", elapsed
+        return None, f"crash: {type(exc).__name__}: {exc}", elapsed, cpu
     if not isinstance(pose, Pose):
-        return None, f"invalid pose: localize returned {type(pose).__name__}, not Pose", elapsed
+        return None, f"invalid pose: localize returned {type(pose).__name__}, not Pose", elapsed, cpu
     problem = pose_problem(pose.matrix)
     if problem:
-        return None, f"invalid pose: {problem}", elapsed
-    return np.array(pose.matrix), "", elapsed
+        return None, f"invalid pose: {problem}", elapsed, cpu
+    return np.array(pose.matrix), "", elapsed, cpu
 
 
 def truncate(seq: Sequence, max_frames: int | None) -> Sequence:
@@ -159,7 +163,7 @@ def _localize_all(localizer: Localizer, sequence: Sequence, iterator, gt: np.nda
             records.append(FrameRecord(frame_index, timestamp, "failed", f"bad input: {what}", float("nan"),
                                        None, gt[i] if gt is not None else None))
             continue
-        est, reason, ms = localize_frame(localizer, frame.cloud, deadline)
+        est, reason, ms, cpu_ms = localize_frame(localizer, frame.cloud, deadline)
         diagnostics = _optional(lambda: dict(localizer.frame_diagnostics()), deadline, {})
         candidates = None
         cands = _optional(localizer.last_candidates, deadline, None)
@@ -169,7 +173,7 @@ def _localize_all(localizer: Localizer, sequence: Sequence, iterator, gt: np.nda
             except Exception:
                 candidates = None
         records.append(FrameRecord(frame_index, timestamp, "ok" if est is not None else "failed", reason, ms,
-                                   est, gt[i] if gt is not None else None, diagnostics, candidates))
+                                   est, gt[i] if gt is not None else None, diagnostics, candidates, cpu_ms))
     return records
 
 

@@ -512,3 +512,52 @@ def test_cli_help_shows_flags_defaults_and_every_option(capsys):
         line = next(l for l in text.splitlines() if option in l)
         assert len(line.split(option, 1)[1].strip()) > 12, line  # described
     assert "synthetic-town" in text  # the dataset default is shown
+
+
+# ------------------------------------------------------------------- seeds and CPU time (issue 15)
+class SeededNoise(Snoop):
+    """Answers the first map pose moved by a seed-dependent offset: its error varies by seed."""
+
+    def fit(self, map_sequences, context):
+        rng = np.random.default_rng(context.seed)
+        self.pose = map_sequences[0].frame_poses[0].copy()
+        self.pose[:3, 3] += rng.normal(scale=1.0, size=3)
+
+
+def test_several_seeds_keep_each_seed_and_an_interval(tmp_path):
+    registry = load_plugins(autoload=False).registry
+    registry.add_localizer("noisy", SeededNoise, NoConfig)
+    registry.current_plugin = "test"
+    registry.add_dataset("tiny", lambda options: tiny_dataset(0))
+    outcome = run_benchmark(RunConfig(dataset="tiny", methods=["noisy", "mean-pose"], seeds=[0, 1, 2],
+                                      cache_dir=str(tmp_path / "c"), reports=False), registry=registry,
+                            out_dir=tmp_path / "run", progress=False)
+    noisy = outcome.results["methods"]["noisy"]
+    assert noisy["status"] == "ok" and set(noisy["seeds"]) == {"0", "1", "2"}
+    per_seed = [noisy["seeds"][s]["summary"]["translation_error_m"]["mean"] for s in ("0", "1", "2")]
+    assert len(set(per_seed)) == 3  # the seed reached the fit
+    mean = noisy["summary"]["translation_error_m"]
+    assert mean["mean"] == pytest.approx(np.mean(per_seed))
+    low, high = mean["ci95"]["mean"]
+    assert low < mean["mean"] < high
+    run = outcome.run_dir
+    assert (run / "frames" / "noisy" / "seed-1" / "query.csv").is_file()
+    assert (run / "methods" / "noisy" / "seed-2.json").is_file()
+    assert outcome.results["seeds"] == [0, 1, 2]
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["seeds"] == [0, 1, 2] and manifest["dataset_fingerprint"]
+    with pytest.raises(Exception, match="distinct"):
+        RunConfig(seeds=[1, 1])
+
+
+def test_frames_record_process_cpu_time(tmp_path):
+    from locbench.results import RunFolder
+
+    registry = load_plugins(autoload=False).registry
+    registry.current_plugin = "test"
+    registry.add_dataset("tiny", lambda options: tiny_dataset(0))
+    outcome = run_benchmark(RunConfig(dataset="tiny", methods=["scancontext"], cache_dir=str(tmp_path / "c"),
+                                      reports=False), registry=registry, out_dir=tmp_path / "run", progress=False)
+    records = RunFolder(outcome.run_dir).read_sequence("scancontext", "query")
+    cpu = np.array([r.cpu_ms for r in records])
+    assert np.isfinite(cpu).all() and (cpu >= 0).all() and cpu.sum() > 0
