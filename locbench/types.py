@@ -5,6 +5,8 @@ Conventions (kept stable across the project):
 - Quaternions are w-first (w, x, y, z) on the w >= 0 hemisphere.
 - log q = arccos(w) * v / ||v|| (zero when v = 0); its norm is half the rotation angle.
 - Points are float32 arrays of shape (N, 3) or (N, 4) (x, y, z[, intensity]) in metres, sensor frame.
+- Per-point times (optional) are float64 (N,) seconds relative to the scan's timestamp (a point
+  measured at `timestamp + point_times[i]`); None when the data has none.
 """
 
 from __future__ import annotations
@@ -242,13 +244,30 @@ def validate_points(points: np.ndarray, *, source: str = "point cloud",
     return np.ascontiguousarray(points, dtype=np.float32)
 
 
+def validate_point_times(times: np.ndarray | None, count: int, *, source: str = "point cloud") -> np.ndarray | None:
+    """Per-point times as float64 (N,) seconds relative to the scan stamp, or None; raises
+    InvalidInputError when they are not N finite numbers."""
+    if times is None:
+        return None
+    t = np.asarray(times)
+    if t.shape != (count,) or not (np.issubdtype(t.dtype, np.floating) or np.issubdtype(t.dtype, np.integer)):
+        raise InvalidInputError(f"{source}: per-point times must be {count} numbers (shape ({count},)), "
+                                f"got shape {t.shape} dtype {t.dtype}")
+    t = t.astype(np.float64, copy=False)
+    if not np.isfinite(t).all():
+        raise InvalidInputError(f"{source}: {int((~np.isfinite(t)).sum())} per-point times are NaN or inf")
+    return t
+
+
 @dataclass(frozen=True, eq=False)
 class PointCloud:
     """One LiDAR scan as a localizer sees it: points (N, 3|4) float32 in the sensor frame, metres,
-    and the scan's timestamp in seconds. It never carries the ground-truth pose."""
+    the scan's timestamp in seconds and, when the data has them, per-point times (N,) float64 in
+    seconds relative to `timestamp` (for deskewing). It never carries the ground-truth pose."""
 
     points: np.ndarray
     timestamp: float = 0.0
+    point_times: np.ndarray | None = None
 
     @property
     def xyz(self) -> np.ndarray:
@@ -267,10 +286,11 @@ class Frame:
     pose: Pose | None
     index: int
     source: str = ""
+    point_times: np.ndarray | None = None  # (N,) s relative to `timestamp`, when the data has them
 
     @property
     def cloud(self) -> PointCloud:
-        return PointCloud(self.points, self.timestamp)
+        return PointCloud(self.points, self.timestamp, self.point_times)
 
 
 Environment = Literal["outdoor", "indoor"]
@@ -281,7 +301,9 @@ class Sequence:
     """An ordered run of scans with lazily loaded frames.
 
     `poses` (M, 4, 4) holds ground-truth T_world_sensor per frame and `timestamps` (M,) seconds;
-    both are small and loaded eagerly. Points are read only when a frame is indexed.
+    both are small and loaded eagerly. Points are read only when a frame is indexed:
+    `load_points(j)` returns the points (N, 3|4), or a tuple (points, point_times (N,) | None)
+    when the format carries per-point times (seconds relative to the scan stamp).
     """
 
     name: str
@@ -317,9 +339,12 @@ class Sequence:
         i = i % len(self)
         j = int(self.indices[i])
         raw = self.load_points(j)
-        points = validate_points(raw, source=f"{self.source(i)} (sequence {self.name!r}, frame {j})")
+        raw, times = raw if isinstance(raw, tuple) else (raw, None)
+        where = f"{self.source(i)} (sequence {self.name!r}, frame {j})"
+        points = validate_points(raw, source=where)
+        times = validate_point_times(times, len(points), source=where)
         pose = Pose(self.poses[j]) if self.poses is not None else None
-        return Frame(points, float(self.timestamps[j]), pose, j, self.source(i))
+        return Frame(points, float(self.timestamps[j]), pose, j, self.source(i), times)
 
     def __iter__(self) -> Iterator[Frame]:
         for i in range(len(self)):

@@ -17,11 +17,14 @@ def _functions() -> dict[str, Any]:
     try:
         from locbench.datasets.kitti import load_kitti
         from locbench.datasets.nclt import load_nclt
+        from locbench.datasets.mulran import load_mulran
         from locbench.datasets.oxford import load_oxford
+        from locbench.datasets.rosbag import load_rosbag
         from locbench.datasets.vreloc import load_vreloc
     except ImportError:  # loaders still being written
         return table
-    table.update(kitti=load_kitti, oxford=load_oxford, vreloc=load_vreloc, nclt=load_nclt)
+    table.update(kitti=load_kitti, oxford=load_oxford, vreloc=load_vreloc, nclt=load_nclt,
+                 mulran=load_mulran, rosbag=load_rosbag)
     return table
 
 

@@ -41,6 +41,8 @@ LOADER_DESCRIPTIONS = {
     "oxford": "Oxford Radar RobotCar: <run>/velodyne_left/*.bin|png, gps/ins.csv; FULL1-9 split",
     "vreloc": "vReLoc: seq-XX/frame-XXXXXX.bin (Oxford block layout) + .pose.txt; paper split",
     "nclt": "NCLT: <date>/velodyne_sync/*.bin (8-byte records), groundtruth_<date>.csv",
+    "mulran": "MulRan: <seq>/sensor_data/Ouster/<ns>.bin, <seq>/global_pose.csv; map 01, query 02",
+    "rosbag": "ROS 1 .bag / ROS 2 (.db3, .mcap) bags: PointCloud2 + Odometry/PoseStamped//tf; a,b,c for several",
     "folder": "plain folders: one sub-folder per sequence, scans .bin/.npy/.pcd/.ply, poses.txt, times.txt",
 }
 
