@@ -259,6 +259,11 @@ def validate_point_times(times: np.ndarray | None, count: int, *, source: str = 
     return t
 
 
+def split_loaded(raw: np.ndarray | tuple[np.ndarray, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray | None]:
+    """(points, point_times or None) of what a Sequence's `load_points` returned."""
+    return raw if isinstance(raw, tuple) else (raw, None)
+
+
 @dataclass(frozen=True, eq=False)
 class PointCloud:
     """One LiDAR scan as a localizer sees it: points (N, 3|4) float32 in the sensor frame, metres,
@@ -339,7 +344,7 @@ class Sequence:
         i = i % len(self)
         j = int(self.indices[i])
         raw = self.load_points(j)
-        raw, times = raw if isinstance(raw, tuple) else (raw, None)
+        raw, times = split_loaded(raw)
         where = f"{self.source(i)} (sequence {self.name!r}, frame {j})"
         points = validate_points(raw, source=where)
         times = validate_point_times(times, len(points), source=where)

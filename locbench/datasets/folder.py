@@ -5,8 +5,9 @@ Layout:
       dataset.json          optional: {"name", "splits": {"map", "validation", "query"},
                             "metadata": {...}, "sequences": {NAME: {"metadata": {...}}}}
       SEQ_A/                one sub-folder per sequence (sorted by name)
-        000000.bin ...      scans sorted by file name: .bin (float32 N x 4 rows), .npy (N x 3|4),
-                            .pcd or .ply (read with open3d); also accepted inside SEQ_A/scans/
+        000000.bin ...      scans sorted by file name: .bin (float32 N x 4 rows), .npy (N x 3|4, or
+                            records with fields x, y, z[, intensity][, time]), .pcd or .ply
+                            (open3d; a time field is read too); also inside SEQ_A/scans/
         poses.txt           optional: T_world_sensor per scan, KITTI 3x4 rows or TUM lines
         times.txt           optional: seconds per scan (else TUM stamps, else 10 Hz from 0)
 When ROOT holds scans itself and no sub-folders, it is one sequence named after ROOT.
@@ -35,15 +36,24 @@ DEFAULT_RATE_HZ = 10.0
 
 def read_scan_file(path: Path, frame: int | None = None) -> np.ndarray:
     """Read one scan file by extension: float32 (N, 3|4) in the sensor frame."""
+    return read_scan_with_times(path, frame)[0]
+
+
+def read_scan_with_times(path: Path, frame: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read one scan file: (points float32 (N, 3|4) sensor frame, per-point times (N,) s relative to
+    the scan stamp or None). Times come from a record .npy or .pcd field named as in
+    `locbench.datasets.pointcloud2.TIME_FIELDS` (integers: ns; floats: s)."""
     ext = path.suffix.lower()
     if ext == ".bin":
-        return read_bin_rows(path, 4, frame)
+        return read_bin_rows(path, 4, frame), None
     if ext == ".npy":
         try:
             arr = np.load(path, allow_pickle=False)
         except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty file
             raise DatasetError(f"not a readable .npy array ({exc or type(exc).__name__})",
                                path=path, frame=frame) from exc
+        if isinstance(arr, np.ndarray) and arr.dtype.names:
+            return _from_records(arr, path, frame)
         if not isinstance(arr, np.ndarray) or not (np.issubdtype(arr.dtype, np.floating)
                                                    or np.issubdtype(arr.dtype, np.integer)):
             raise DatasetError(f"expected a real-valued numeric array, got dtype {getattr(arr, 'dtype', '?')}",
@@ -51,25 +61,65 @@ def read_scan_file(path: Path, frame: int | None = None) -> np.ndarray:
         if arr.ndim != 2 or arr.shape[1] not in (3, 4):
             raise DatasetError(f"expected an (N, 3) or (N, 4) array, got shape {arr.shape}",
                                path=path, frame=frame)
-        return arr.astype(np.float32, copy=False)
+        return arr.astype(np.float32, copy=False), None
     if ext in (".pcd", ".ply"):
         return _read_with_open3d(path, frame)
     raise DatasetError(f"unsupported scan extension {ext!r} (supported: {', '.join(SCAN_EXTENSIONS)})",
                        path=path, frame=frame)
 
 
-def _read_with_open3d(path: Path, frame: int | None) -> np.ndarray:
+def _times_of(fields: dict[str, np.ndarray]) -> np.ndarray | None:
+    from locbench.datasets.pointcloud2 import TIME_FIELDS, seconds_from_time_field
+
+    name = next((n for n in TIME_FIELDS if n in fields), None)
+    return None if name is None else seconds_from_time_field(np.asarray(fields[name]).reshape(-1), 0.0)
+
+
+def _from_records(arr: np.ndarray, path: Path, frame: int | None) -> tuple[np.ndarray, np.ndarray | None]:
+    names = arr.dtype.names or ()
+    missing = [a for a in ("x", "y", "z") if a not in names]
+    if missing or arr.ndim != 1:
+        raise DatasetError(f"a record .npy needs 1-D records with fields x, y, z (got fields {list(names)}, "
+                           f"shape {arr.shape})", path=path, frame=frame)
+    columns = ["x", "y", "z"] + (["intensity"] if "intensity" in names else [])
+    points = np.stack([arr[c].astype(np.float32) for c in columns], axis=1)
+    return points, _times_of({n: arr[n] for n in names})
+
+
+def _read_with_open3d(path: Path, frame: int | None) -> tuple[np.ndarray, np.ndarray | None]:
     import open3d as o3d
 
     cloud = o3d.t.io.read_point_cloud(str(path))
     if "positions" not in cloud.point or len(cloud.point.positions) == 0:
         raise DatasetError("no points could be read (empty or malformed file)", path=path, frame=frame)
     xyz = cloud.point.positions.numpy().astype(np.float32)
+    fields = {key: cloud.point[key].numpy() for key in cloud.point}
+    times = _times_of(fields)
     for key in ("intensity", "intensities", "reflectance"):
-        if key in cloud.point:
-            intensity = cloud.point[key].numpy().reshape(-1, 1).astype(np.float32)
-            return np.hstack([xyz, intensity])
-    return xyz
+        if key in fields:
+            intensity = fields[key].reshape(-1, 1).astype(np.float32)
+            return np.hstack([xyz, intensity]), times
+    return xyz, times
+
+
+def write_scan_file(stem: Path, points: np.ndarray, point_times: np.ndarray | None = None) -> Path:
+    """Write one scan as `stem.bin` (float32 N x 4 rows) or, with per-point times or without
+    intensity, `stem.npy` (records x, y, z[, intensity] float32, time float64 s). Returns the path."""
+    points = np.asarray(points, dtype=np.float32)
+    if point_times is None and points.shape[1] == 4:
+        path = stem.with_suffix(".bin")
+        points.astype("<f4").tofile(path)
+        return path
+    columns = ["x", "y", "z", "intensity"][: points.shape[1]]
+    fields = [(c, "<f4") for c in columns] + ([("time", "<f8")] if point_times is not None else [])
+    records = np.empty(len(points), dtype=fields)
+    for i, c in enumerate(columns):
+        records[c] = points[:, i]
+    if point_times is not None:
+        records["time"] = point_times
+    path = stem.with_suffix(".npy")
+    np.save(path, records)
+    return path
 
 
 def _scan_files(root: Path, folder: Path) -> list[Path]:
@@ -111,8 +161,8 @@ def load_folder_sequence(root: Path, folder: Path, name: str, metadata: dict | N
         stamps = np.arange(len(files)) / DEFAULT_RATE_HZ
     sources = [str(p) for p in files]
 
-    def load_points(j: int) -> np.ndarray:
-        return read_scan_file(files[j], frame=j)
+    def load_points(j: int) -> tuple[np.ndarray, np.ndarray | None]:
+        return read_scan_with_times(files[j], frame=j)
 
     return Sequence(name, poses, stamps, load_points, dict(metadata or {}), sources)
 

@@ -45,7 +45,7 @@ import numpy as np
 from locbench.errors import ConfigError, LocalizerError
 from locbench.protocols import FitContext
 from locbench.registry import Registry
-from locbench.types import Dataset, PointCloud, Sequence
+from locbench.types import Dataset, PointCloud, Sequence, split_loaded
 
 SCALE_VERSION = 1
 DEFAULT_SIZES = (250, 500, 1000, 2000)
@@ -114,7 +114,7 @@ def _tiled(seq: Sequence, copy: int, offset_xy: np.ndarray, seed: int) -> Sequen
     loader, indices = seq.load_points, seq.indices
 
     def load(i: int, _loader=loader, _indices=indices, _copy=copy) -> np.ndarray:
-        points = np.array(_loader(int(_indices[i])), dtype=np.float32, copy=True)
+        points = np.array(split_loaded(_loader(int(_indices[i])))[0], dtype=np.float32, copy=True)
         rng = np.random.default_rng([seed, _copy, i])
         points[:, :3] += rng.normal(0.0, TILE_POINT_NOISE_M, size=(len(points), 3)).astype(np.float32)
         return points

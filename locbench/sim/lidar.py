@@ -2,7 +2,10 @@
 
 open3d is imported here (and only in locbench.sim). Sensor frame: x forward, y left, z up.
 A scan is returned as float32 (N, 4): x, y, z in metres in the sensor frame, intensity in [0, 1].
-Scans are not motion-distorted: every ray leaves from the scan's ground-truth pose T_world_sensor.
+By default scans are not motion-distorted: every ray leaves from the scan's ground-truth pose
+T_world_sensor. `simulate_sweep` models a rolling-shutter sweep instead: azimuth column c fires at its
+own time and from its own pose, and its points are in the sensor frame of that instant (what a real
+spinning LiDAR reports), with per-point times.
 """
 
 from __future__ import annotations
@@ -115,8 +118,34 @@ def simulate_scan(pose: np.ndarray, lidar: LidarModel, directions: np.ndarray,
     Returns float32 (N, 4) points in the sensor frame (x, y, z m; intensity in [0, 1]); rays that
     miss, fall outside [min_range_m, max_range_m], graze a surface or drop out are left out."""
     world_dirs = (directions @ pose[:3, :3].T).astype(np.float32)
+    points, _ = _cast_scan(np.broadcast_to(pose[:3, 3], world_dirs.shape), world_dirs, lidar, directions,
+                           scenes, effects, rng, dynamic, dynamic_rays)
+    return points
+
+
+def simulate_sweep(column_poses: np.ndarray, column_times: np.ndarray, lidar: LidarModel,
+                   directions: np.ndarray, scenes: list[MeshScene], effects: ScanEffects,
+                   rng: np.random.Generator, dynamic: MeshScene | None = None,
+                   dynamic_rays: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A rolling-shutter scan: azimuth column c (of lidar.azimuth_steps) is cast from T_world_sensor
+    `column_poses[c]` ((steps, 4, 4)) at time `column_times[c]` (s, relative to the scan stamp).
+    Returns points float32 (N, 4) in each column's own sensor frame, as `simulate_scan`, and their
+    times (N,) float64 s."""
+    beams = lidar.beams
+    rotations = np.repeat(column_poses[:, :3, :3], beams, axis=0)  # azimuth-major, as `directions`
+    world_dirs = np.einsum("rij,rj->ri", rotations, directions).astype(np.float32)
+    origins = np.repeat(column_poses[:, :3, 3], beams, axis=0)
+    points, hit = _cast_scan(origins, world_dirs, lidar, directions, scenes, effects, rng, dynamic, dynamic_rays)
+    return points, np.asarray(column_times, dtype=np.float64)[hit // beams]
+
+
+def _cast_scan(origins: np.ndarray, world_dirs: np.ndarray, lidar: LidarModel, directions: np.ndarray,
+               scenes: list[MeshScene], effects: ScanEffects, rng: np.random.Generator,
+               dynamic: MeshScene | None, dynamic_rays: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Cast rays (origins (R, 3), unit world directions (R, 3) float32); points (N, 4) in the sensor
+    frame (from the sensor-frame `directions`) and the indices (N,) of the rays they came from."""
     rays = np.empty((len(directions), 6), dtype=np.float32)
-    rays[:, :3] = pose[:3, 3]
+    rays[:, :3] = origins
     rays[:, 3:] = world_dirs
     best_t, ids, best_normal = scenes[0].cast(rays)
     source = np.zeros(len(rays), dtype=np.int8)
@@ -151,4 +180,4 @@ def simulate_scan(pose: np.ndarray, lidar: LidarModel, directions: np.ndarray,
         albedo[mine] = scene.albedo_of(ids[hit[mine]])
     intensity = albedo * (0.3 + 0.7 * cos_incidence) * np.exp(-r / 150.0)
     out[:, 3] = np.clip(intensity + rng.normal(0.0, 0.02, size=r.shape), 0.0, 1.0)
-    return out
+    return out, hit

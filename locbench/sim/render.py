@@ -1,4 +1,5 @@
-"""Rendering trajectories into the plain-folder layout (scans .bin, poses.txt, times.txt)."""
+"""Rendering trajectories into the plain-folder layout (scans .bin, poses.txt, times.txt; with a
+rolling-shutter sweep, scans are .npy records with per-point time, see `write_scan_file`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from typing import Callable
 import numpy as np
 
 from locbench.datasets.common import write_kitti_poses, write_times
-from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, dynamic_ray_mask, simulate_scan
+from locbench.datasets.folder import write_scan_file
+from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, dynamic_ray_mask, simulate_scan, simulate_sweep
 
 
 def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: LidarModel,
@@ -16,26 +18,53 @@ def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: L
                     dynamic_meshes: Callable[[int], tuple[dict[str, tuple[np.ndarray, np.ndarray]],
                                                           np.ndarray, np.ndarray]],
                     dynamic_albedo: dict[str, float], effects: ScanEffects,
-                    rng: np.random.Generator, on_scan: Callable[[], None] | None = None) -> list[int]:
+                    rng: np.random.Generator, on_scan: Callable[[], None] | None = None,
+                    sweep_period_s: float | None = None) -> list[int]:
     """Cast one scan per pose (T_world_sensor, (M, 4, 4)) and write `folder/NNNNNN.bin` (float32
     N x 4 rows), poses.txt (KITTI 3x4) and times.txt (s). `dynamic_meshes(k)` gives the moving
     objects at frame k: (meshes by class, bounding-circle centres (K, 2), radii (K,)), used to cast
-    only the rays that can reach them. Returns the number of points of each scan."""
+    only the rays that can reach them. Returns the number of points of each scan.
+
+    With `sweep_period_s`, each scan is a rolling-shutter sweep that starts at the frame's stamp
+    (its ground-truth pose) and turns once in sweep_period_s: azimuth column c fires at
+    c / azimuth_steps * sweep_period_s from the pose moved along the trajectory (constant velocity
+    between frames, see `sweep_poses`); scans are written as `NNNNNN.npy` with per-point time."""
     folder.mkdir(parents=True, exist_ok=True)
     directions = lidar.directions()
     counts = []
+    column_times = None if sweep_period_s is None else \
+        np.arange(lidar.azimuth_steps) / lidar.azimuth_steps * float(sweep_period_s)
     for k, pose in enumerate(poses):
         meshes, centers, radii = dynamic_meshes(k)
         scene = MeshScene(meshes, dynamic_albedo) if meshes else None
         mask = dynamic_ray_mask(pose, lidar, centers, radii) if meshes else None
-        points = simulate_scan(pose, lidar, directions, static_scenes, effects, rng, scene, mask)
-        points.astype("<f4").tofile(folder / f"{k:06d}.bin")
+        if column_times is None:
+            points = simulate_scan(pose, lidar, directions, static_scenes, effects, rng, scene, mask)
+            points.astype("<f4").tofile(folder / f"{k:06d}.bin")
+        else:
+            columns = sweep_poses(poses, times, k, column_times)
+            points, point_times = simulate_sweep(columns, column_times, lidar, directions, static_scenes,
+                                                 effects, rng, scene, mask)
+            write_scan_file(folder / f"{k:06d}", points, point_times)
         counts.append(len(points))
         if on_scan is not None:
             on_scan()
     write_kitti_poses(folder / "poses.txt", poses)
     write_times(folder / "times.txt", times)
     return counts
+
+
+def sweep_poses(poses: np.ndarray, times: np.ndarray, k: int, offsets_s: np.ndarray) -> np.ndarray:
+    """T_world_sensor (len(offsets_s), 4, 4) at times[k] + offsets_s: constant velocity from frame k
+    towards frame k + 1 (from k - 1 through k for the last frame; standing still for a single frame)."""
+    from locbench.deskew import interpolate_motion
+
+    if len(poses) == 1:
+        return np.repeat(poses[:1], len(offsets_s), axis=0)
+    a, b = (k, k + 1) if k + 1 < len(poses) else (k - 1, k)
+    delta = np.linalg.inv(poses[a]) @ poses[b]
+    fractions = (times[k] + np.asarray(offsets_s) - times[a]) / (times[b] - times[a])
+    return poses[a][None] @ interpolate_motion(delta, fractions)
 
 
 def progress_bar(total: int, enabled: bool, description: str):

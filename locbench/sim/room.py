@@ -36,6 +36,9 @@ FURNITURE = {
 }
 
 
+ROOM_SWEEP_PERIOD_S = 0.1  # a 10 Hz spinning LiDAR (frames are 0.2 s or 1 s apart)
+
+
 class RoomParams(StrictModel):
     sequences: int = Field(18, ge=1, le=18)
     frames_per_sequence: int = Field(120, ge=2)
@@ -47,6 +50,8 @@ class RoomParams(StrictModel):
     person_speed_mps: float = Field(0.9, gt=0)
     range_noise_m: float = 0.01
     dropout: float = Field(0.02, ge=0, lt=1)
+    rolling_shutter: bool = Field(False, description="motion-distorted scans: each sweep turns once in "
+                                  "ROOM_SWEEP_PERIOD_S from the frame's stamp; scans carry per-point time")
 
 
 SIZES: dict[str, dict[str, Any]] = {
@@ -215,7 +220,8 @@ def generate_room(folder: Path, params: RoomParams, seed: int, *, progress: bool
                 return meshes, np.asarray(centers, float).reshape(-1, 2), np.full(len(centers), 0.3)
 
             counts = render_sequence(folder / name, poses, times, lidar, [scene], dynamic,
-                                     {"person": 0.4}, effects, rng, bar.update)
+                                     {"person": 0.4}, effects, rng, bar.update,
+                                     ROOM_SWEEP_PERIOD_S if params.rolling_shutter else None)
             counts_all += counts
             role = next((r for r, ns in SPLITS.items() if name in ns), "unused")
             seq_meta[name] = {"environment": "indoor", "role": role, "persons": persons_in(number),

@@ -55,6 +55,8 @@ class TownParams(StrictModel):
     pedestrians_per_100m: float = 6.0
     oncoming_cars_per_100m: float = 2.0
     parked_car_occupancy: float = Field(0.5, ge=0, le=1)
+    rolling_shutter: bool = Field(False, description="motion-distorted scans: each sweep turns once in "
+                                  "1 / frame_rate_hz from the frame's stamp; scans carry per-point time")
 
 
 SIZES: dict[str, dict[str, Any]] = {
@@ -471,7 +473,8 @@ def generate_town(folder: Path, params: TownParams, seed: int, *, progress: bool
                 return movers.meshes(float(times[k]), poses[k, :2, 3], params.max_range_m + 10)
 
             counts = render_sequence(folder / name, poses, times, lidar, [scene], dynamic,
-                                     {"moving-car": 0.6, "pedestrian": 0.4}, effects, rng, bar.update)
+                                     {"moving-car": 0.6, "pedestrian": 0.4}, effects, rng, bar.update,
+                                     1.0 / params.frame_rate_hz if params.rolling_shutter else None)
             points_per_scan += counts
             role = next(r for r, names in roles.items() if name in names)
             seq_meta[name] = {"environment": "outdoor", "role": role, "weather": bad,
@@ -485,6 +488,8 @@ def generate_town(folder: Path, params: TownParams, seed: int, *, progress: bool
                           f"{params.azimuth_steps} azimuth steps, {params.max_range_m:g} m)",
                 "route_length_m": round(town.route.length, 1), "buildings": town.n_buildings,
                 "seed": seed, "points_per_scan_mean": float(np.mean(points_per_scan)),
+                **({"rolling_shutter": True, "sweep_period_s": 1.0 / params.frame_rate_hz}
+                   if params.rolling_shutter else {}),
                 **retrieval_radii("outdoor")}
     splits = Splits(tuple(roles["map"]), tuple(roles["validation"]), tuple(roles["query"]))
     write_manifest(folder, WORLD, splits, metadata, seq_meta)

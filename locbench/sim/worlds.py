@@ -14,6 +14,15 @@ from locbench.errors import ConfigError
 from locbench.types import Dataset
 
 WORLDS = ("synthetic-town", "synthetic-room")
+# Parameters added after generator version 2 whose default leaves the output unchanged: left out of
+# the cache key at that default, so worlds cached before they existed stay valid.
+KEY_NEUTRAL_DEFAULTS: dict[str, Any] = {"rolling_shutter": False}
+
+
+def key_params(model) -> dict[str, Any]:
+    """The parameters a world's cache key hashes (JSON values)."""
+    values = model.model_dump(mode="json")
+    return {k: v for k, v in values.items() if not (k in KEY_NEUTRAL_DEFAULTS and v == KEY_NEUTRAL_DEFAULTS[k])}
 
 
 def world_params(world: str, size: str, overrides: dict[str, Any] | None = None):
@@ -47,7 +56,7 @@ def world_folder(world: str, *, size: str = "default", seed: int = 0,
 
             generate_room(tmp, model, seed, progress=progress)
 
-    return cached_world(world, size, model.model_dump(mode="json"), seed, generate,
+    return cached_world(world, size, key_params(model), seed, generate,
                         cache_dir=cache_dir, force=force)
 
 
