@@ -25,6 +25,16 @@ def interpolate_motion(delta: np.ndarray, fractions: np.ndarray | float) -> np.n
     return out if f.ndim else out[0]
 
 
+def neighbour_motion(poses: np.ndarray, times: np.ndarray, k: int) -> tuple[np.ndarray, float]:
+    """The constant velocity at frame k of a trajectory (poses (M, 4, 4), times (M,) s): the motion
+    T_a^-1 T_b from frame k to k + 1 (from k - 1 to k for the last frame) and its interval (s);
+    (identity, 0) for a single frame."""
+    if len(poses) < 2:
+        return np.eye(4), 0.0
+    a, b = (k, k + 1) if k + 1 < len(poses) else (k - 1, k)
+    return np.linalg.inv(poses[a]) @ poses[b], float(times[b] - times[a])
+
+
 def deskew_points(xyz: np.ndarray, point_times: np.ndarray, velocity: np.ndarray, interval_s: float,
                   reference_time_s: float = 0.0, bins: int = 1024) -> np.ndarray:
     """Move points measured at `point_times` (N,) s into the sensor frame at `reference_time_s`,
@@ -47,3 +57,16 @@ def deskew_points(xyz: np.ndarray, point_times: np.ndarray, velocity: np.ndarray
     motions = interpolate_motion(velocity, (centres - reference_time_s) / interval_s)
     rotations, translations = motions[slots, :3, :3], motions[slots, :3, 3]
     return (np.einsum("nij,nj->ni", rotations, xyz) + translations).astype(np.float32)
+
+
+def deskew_cloud(cloud, velocity: np.ndarray, interval_s: float):
+    """A PointCloud whose points are moved into the sensor frame at the scan stamp (constant
+    `velocity` over `interval_s`, see `deskew_points`); the cloud itself when it has no per-point
+    times. The result carries no per-point times (it is deskewed)."""
+    from locbench.types import PointCloud
+
+    if cloud.point_times is None or interval_s <= 0:
+        return cloud
+    points = np.array(cloud.points, dtype=np.float32, copy=True)
+    points[:, :3] = deskew_points(points[:, :3], cloud.point_times, velocity, interval_s)
+    return PointCloud(points, cloud.timestamp)

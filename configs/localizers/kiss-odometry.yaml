@@ -20,3 +20,4 @@ fix_consistency_m: 1.0
 fix_consistency_deg: 3.0
 bootstrap_fixes: 2
 huber_k: 1.345
+deskew: true  # with per-point times: KISS-ICP's deskewing

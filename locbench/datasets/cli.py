@@ -1,4 +1,4 @@
-"""`locbench datasets ...`: list, info (with a PNG plot) and generate. Mounted by locbench.cli.
+"""`locbench datasets ...`: list, info (with a PNG plot), generate and convert. Mounted by locbench.cli.
 
 Library errors propagate as LocbenchError subclasses; the core CLI turns them into exit codes.
 """
@@ -63,12 +63,15 @@ def dataset_summary(dataset, frames_to_sample: int = 3) -> dict:
         row["points_per_scan"] = int(np.mean([len(seq[int(i)].points) for i in picks]))
         role = [r for r in ("map", "validation", "query") if name in getattr(dataset.splits, r)]
         row["role"] = role[0] if role else "-"
+        for key in ("scans_outside_poses", "scans_outside_ground_truth"):
+            if key in seq.metadata:
+                row["scans_dropped"] = int(seq.metadata[key])
         rows[name] = row
     return {"name": dataset.name,
             "splits": {"map": list(dataset.splits.map), "validation": list(dataset.splits.validation),
                        "query": list(dataset.splits.query)},
             "metadata": {k: v for k, v in dataset.metadata.items() if not isinstance(v, (dict, list))},
-            "sequences": rows}
+            "sequences": rows, **({"bags": dataset.metadata["bags"]} if "bags" in dataset.metadata else {})}
 
 
 def plot_dataset(dataset, path: Path) -> None:
@@ -128,11 +131,19 @@ def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
                       f"sensor={meta.get('sensor')}  recall radius={meta.get('recall_radius_m')} m")
         for role, names in summary["splits"].items():
             console.print(f"  {role}: {', '.join(names) or '-'}")
-        table = Table("sequence", "role", "frames", "route (m)", "duration (s)", "points/scan")
+        table = Table("sequence", "role", "frames", "route (m)", "duration (s)", "points/scan",
+                      "dropped (no pose)")
         for seq_name, row in summary["sequences"].items():
             table.add_row(seq_name, row["role"], str(row["frames"]), str(row.get("route_m", "-")),
-                          str(row["duration_s"]), str(row["points_per_scan"]))
+                          str(row["duration_s"]), str(row["points_per_scan"]), str(row.get("scans_dropped", "-")))
         console.print(table)
+        for bag, info in summary.get("bags", {}).items():
+            topics = Table("topic", "type", "messages", "rate (Hz)", "duration (s)",
+                           title=f"bag {bag} ({info['storage']}): scans from {info['points_topic']}, "
+                                 f"poses from {info['pose_source']}")
+            for topic, t in info["topics"].items():
+                topics.add_row(topic, t["type"], str(t["messages"]), str(t["rate_hz"] or "-"), str(t["duration_s"]))
+            console.print(topics)
     if plot is not None:
         plot_dataset(dataset, plot)
         typer.echo(f"wrote {plot}")
@@ -169,3 +180,24 @@ def generate(name: str = typer.Argument(..., help="a simulated world: synthetic-
               "points_per_scan_mean": round(manifest["metadata"]["points_per_scan_mean"]),
               "disk_mb": round(_disk_bytes(folder) / 1e6, 1)}
     typer.echo(json.dumps(report, indent=1))
+
+
+@app.command()
+def convert(source: str = typer.Argument(..., help="NAME or KIND:PATH, e.g. rosbag:run.bag"),
+            destination: Path = typer.Argument(..., help="new folder (must not exist or be empty)"),
+            size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=_size_option),
+            seed: int = typer.Option(0, "--seed"),
+            progress: bool = typer.Option(True, "--progress/--no-progress")) -> None:
+    """Write any dataset into the folder layout (scans decoded once; read back as folder:DST)."""
+    from locbench.datasets.folder import write_folder_dataset
+
+    start = time.perf_counter()
+    dataset = _open(source, size, seed, progress)
+    written = write_folder_dataset(dataset, destination, progress=progress)
+    seconds = time.perf_counter() - start
+    frames = sum(written.values())
+    typer.echo(json.dumps({"source": source, "destination": str(destination), "sequences": written,
+                           "frames": frames, "seconds": round(seconds, 2),
+                           "frames_per_second": round(frames / seconds, 1) if seconds > 0 else None,
+                           "disk_mb": round(_disk_bytes(destination) / 1e6, 1),
+                           "open_as": f"folder:{destination}"}, indent=1))

@@ -230,3 +230,38 @@ def write_manifest(root: Path, name: str, splits: Splits, metadata: dict[str, An
             "metadata": metadata,
             "sequences": {k: {"metadata": v} for k, v in sequence_metadata.items()}}
     (root / MANIFEST).write_text(json.dumps(data, indent=1, default=str))
+
+
+def write_folder_dataset(dataset: Dataset, root: Path, *, progress: bool = False) -> dict[str, int]:
+    """Write every sequence of `dataset` into the folder layout under `root` (which must not exist or
+    be empty): scans via `write_scan_file`, poses.txt (KITTI 3x4), times.txt, dataset.json with the
+    splits and metadata. Frames are read (decoded) once each. Returns {sequence: frames written}."""
+    from locbench.datasets.common import write_kitti_poses, write_times
+    from locbench.sim.render import progress_bar
+
+    root = Path(root)
+    if root.exists() and any(root.iterdir()):
+        raise DatasetError("the destination exists and is not empty", path=root)
+    for seq_name in dataset.sequences:
+        if not seq_name or "/" in seq_name or seq_name.startswith("."):
+            raise DatasetError(f"sequence name {seq_name!r} cannot be a folder name", path=root)
+    root.mkdir(parents=True, exist_ok=True)
+    total = sum(len(seq) for seq in dataset.sequences.values())
+    written: dict[str, int] = {}
+    with progress_bar(total, progress, f"convert {dataset.name}") as bar:
+        for seq_name, seq in dataset.sequences.items():
+            folder = root / seq_name
+            folder.mkdir()
+            for i in range(len(seq)):
+                frame = seq[i]
+                write_scan_file(folder / f"{i:06d}", frame.points, frame.point_times)
+                bar.update()
+            if seq.poses is not None:
+                write_kitti_poses(folder / "poses.txt", seq.frame_poses)
+            write_times(folder / "times.txt", seq.frame_timestamps)
+            written[seq_name] = len(seq)
+    metadata = {k: v for k, v in dataset.metadata.items() if k not in ("root", "cache_folder", "generated_now")}
+    metadata["converted_from"] = dataset.name
+    write_manifest(root, dataset.name, dataset.splits, metadata,
+                   {name: dict(seq.metadata) for name, seq in dataset.sequences.items()})
+    return written

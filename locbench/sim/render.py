@@ -57,14 +57,12 @@ def render_sequence(folder: Path, poses: np.ndarray, times: np.ndarray, lidar: L
 def sweep_poses(poses: np.ndarray, times: np.ndarray, k: int, offsets_s: np.ndarray) -> np.ndarray:
     """T_world_sensor (len(offsets_s), 4, 4) at times[k] + offsets_s: constant velocity from frame k
     towards frame k + 1 (from k - 1 through k for the last frame; standing still for a single frame)."""
-    from locbench.deskew import interpolate_motion
+    from locbench.deskew import interpolate_motion, neighbour_motion
 
-    if len(poses) == 1:
-        return np.repeat(poses[:1], len(offsets_s), axis=0)
-    a, b = (k, k + 1) if k + 1 < len(poses) else (k - 1, k)
-    delta = np.linalg.inv(poses[a]) @ poses[b]
-    fractions = (times[k] + np.asarray(offsets_s) - times[a]) / (times[b] - times[a])
-    return poses[a][None] @ interpolate_motion(delta, fractions)
+    delta, interval_s = neighbour_motion(poses, times, k)
+    if interval_s <= 0:
+        return np.repeat(poses[k][None], len(offsets_s), axis=0)
+    return poses[k][None] @ interpolate_motion(delta, np.asarray(offsets_s) / interval_s)
 
 
 def progress_bar(total: int, enabled: bool, description: str):

@@ -97,3 +97,5 @@ class IcpTrackingConfig(IcpConfig):
     max_frame_motion_scale: float = Field(20.0, gt=0, description="an inter-frame motion longer "
                                           "than this x scan_voxel_m (a jump, a kidnapping) is not "
                                           "used as the velocity")
+    deskew: bool = Field(True, description="when scans carry per-point times, move their points to "
+                         "the scan stamp with the constant-velocity model before registering")

@@ -223,6 +223,7 @@ class IcpTrackingLocalizer(IcpLocalizer):
         super().__init__(config, guess_provider)
         self._previous: np.ndarray | None = None
         self._velocity = np.eye(4)  # T_prev^-1 @ T_current of the last frame pair
+        self._previous_stamp: float | None = None
 
     def _all_stage_configs(self) -> list[StageConfig]:
         return list(self.config.stages) + list(self.config.tracking_stages)
@@ -230,10 +231,17 @@ class IcpTrackingLocalizer(IcpLocalizer):
     def reset(self, sequence: Sequence) -> None:
         self._previous = None
         self._velocity = np.eye(4)
+        self._previous_stamp = None
 
     def localize(self, cloud: PointCloud) -> Pose:
         cfg = self.config
         self._diagnostics = {}
+        interval_s = cloud.timestamp - self._previous_stamp if self._previous_stamp is not None else 0.0
+        if cfg.deskew and cloud.point_times is not None and self._previous is not None and interval_s > 0:
+            from locbench.deskew import deskew_cloud
+
+            cloud = deskew_cloud(cloud, self._velocity, interval_s)
+            self._diagnostics["deskewed"] = True
         source = self._prepare(cloud)
         mode = "global"
         result: Alignment | None = None
@@ -262,4 +270,5 @@ class IcpTrackingLocalizer(IcpLocalizer):
             if np.linalg.norm(motion[:3, 3]) <= cfg.max_frame_motion_scale * self._params["scan_voxel_m"]:
                 self._velocity = motion
         self._previous = pose.matrix.copy()
+        self._previous_stamp = float(cloud.timestamp)
         return pose

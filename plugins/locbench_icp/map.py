@@ -1,6 +1,8 @@
 """The point map: map sequences' scans in the world frame, voxelised (the fitted state of `icp`).
 
-Points are float32 (M, 3) in the world frame, metres. Building it loads each map scan once,
+Points are float32 (M, 3) in the world frame, metres. Scans with per-point times are deskewed first
+with the ground truth's own motion (constant velocity to the next frame), so a map built from
+motion-distorted scans is not smeared along the route. Building it loads each map scan once,
 voxelises it, and merges the accumulated points every `merge_every_points` so memory stays bounded
 by the map's size rather than the number of scans.
 """
@@ -11,6 +13,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from locbench.deskew import deskew_points, neighbour_motion
 from locbench.errors import DatasetError
 from locbench.types import Sequence
 
@@ -34,9 +37,15 @@ def build_point_map(sequences: Iterable[Sequence], *, voxel_m: float, max_range_
     used = 0
     for seq in sequences:
         poses = seq.frame_poses  # raises DatasetError without ground truth
+        stamps = seq.frame_timestamps
         for i in range(0, len(seq), frame_stride):
             frame = seq[i]
-            local = downsample(crop_range(frame.points, max_range_m), voxel_m)
+            points = frame.points
+            if frame.point_times is not None:
+                delta, interval_s = neighbour_motion(poses, stamps, i)
+                points = deskew_points(points[:, :3], frame.point_times, delta, interval_s) if interval_s > 0 \
+                    else points
+            local = downsample(crop_range(points, max_range_m), voxel_m)
             world = local @ poses[i][:3, :3].T + poses[i][:3, 3]
             pending.append(world)
             pending_count += len(world)

@@ -54,6 +54,8 @@ class KissConfig(StrictModel):
     bootstrap_fixes: int = Field(2, ge=0, description="extra fixes on the frames right after the "
                                  "anchor, so a stuck start of the odometry is caught at once")
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
+    deskew: bool = Field(True, description="when scans carry per-point times, deskew them with "
+                         "KISS-ICP's constant-velocity deskewing")
 
     def resolved(self, environment: str) -> dict[str, float]:
         defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])

@@ -133,6 +133,7 @@ class KissLocalizer(Localizer):
         self._fix_frames: list[int] = []
         self._rejected_fixes: list[int] = []
         self._last_fix_frame: int | None = None
+        self._previous_stamp: float | None = None
 
     def reset(self, sequence: Sequence) -> None:
         self._start_sequence()
@@ -245,7 +246,10 @@ class KissLocalizer(Localizer):
         cfg = self.config
         points = validate_points(cloud.points, source="kiss input scan")  # before any state changes
         k = len(self._odom_poses)
-        T_odom = self._ensure_odometry().register(points)
+        interval_s = cloud.timestamp - self._previous_stamp if self._previous_stamp is not None else None
+        times = cloud.point_times if cfg.deskew else None
+        T_odom = self._ensure_odometry().register(points, times, interval_s)
+        self._previous_stamp = float(cloud.timestamp)
         self._odom_poses.append(T_odom)
         self._online.append(None)
         diag: dict[str, float | int | str | bool] = {"fix": False}

@@ -4,7 +4,13 @@
 which is the first scan's sensor frame. Distances in metres.
 
 Trap (NOTES section 7): the first KissICP instance's `max_num_threads` holds for the whole process.
-Deskewing needs per-point timestamps, which locbench's PointCloud does not carry; it is off.
+
+Deskewing (scans with per-point times): KISS-ICP's own deskewer (its C++ Preprocessor) normalises
+the times to [0, 1] over the sweep and moves each point by exp((s - 1) log(delta)), i.e. into the
+sensor frame at the sweep's last point, with delta the motion over one sweep. KISS-ICP passes its
+inter-frame motion as delta, right only when frames follow each other without gaps; here delta is
+that motion scaled to the sweep's length (frames may be several sweeps apart, as in the quick town),
+and the registered pose (at the sweep's end) is moved back to the scan stamp (t = 0).
 """
 
 from __future__ import annotations
@@ -12,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 from kiss_icp.config import load_config
 from kiss_icp.kiss_icp import KissICP
+from kiss_icp.preprocess import Preprocessor
+
+from locbench.deskew import interpolate_motion
 
 
 class KissOdometry:
@@ -28,6 +37,8 @@ class KissOdometry:
         config.registration.max_num_threads = int(max_num_threads)
         self._config = config
         self._odometry = KissICP(config=config)
+        self._deskewer = Preprocessor(max_range=config.data.max_range, min_range=config.data.min_range,
+                                      deskew=True, max_num_threads=int(max_num_threads))
 
     def reset(self) -> None:
         self._odometry = KissICP(config=self._config)
@@ -45,7 +56,19 @@ class KissOdometry:
         self._odometry.last_pose = pose.copy()
         self._odometry.last_delta = np.asarray(velocity, dtype=np.float64).copy()
 
-    def register(self, points_sensor: np.ndarray) -> np.ndarray:
+    def register(self, points_sensor: np.ndarray, point_times: np.ndarray | None = None,
+                 interval_s: float | None = None) -> np.ndarray:
+        """T_odom_sensor at the scan stamp. With per-point times (s from the stamp) and the time since
+        the previous scan, the scan is deskewed first (see the module doc)."""
         xyz = np.ascontiguousarray(points_sensor[:, :3], dtype=np.float64)
-        self._odometry.register_frame(xyz, np.array([]))
-        return np.array(self._odometry.last_pose, dtype=np.float64)
+        span = float(np.ptp(point_times)) if point_times is not None and len(point_times) else 0.0
+        if span <= 0 or not interval_s or interval_s <= 0:
+            self._odometry.register_frame(xyz, np.array([]))
+            return np.array(self._odometry.last_pose, dtype=np.float64)
+        start, end = float(np.min(point_times)), float(np.max(point_times))
+        sweep_motion = interpolate_motion(self._odometry.last_delta, span / interval_s)
+        normalised = (np.asarray(point_times, dtype=np.float64) - start) / span
+        deskewed = self._deskewer.preprocess(xyz, normalised, sweep_motion)  # frame at t = end
+        self._odometry.register_frame(deskewed, np.array([]))
+        T_odom_end = np.array(self._odometry.last_pose, dtype=np.float64)
+        return T_odom_end @ interpolate_motion(self._odometry.last_delta, -end / interval_s)
