@@ -25,3 +25,4 @@ reinit_fitness: 0.8
 constant_velocity: true
 max_frame_motion_scale: 20.0
 deskew: true  # with per-point times: constant-velocity deskew to the scan stamp
+deskew_baseline_frames: 5

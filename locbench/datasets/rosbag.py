@@ -303,7 +303,7 @@ def _index_scans(reader: BagReader, index: BagIndex, stamp: str) -> None:
             stamp_ns = receive_ns
         ordinal = ordinal + 1 if receive_ns == last_receive else 0
         last_receive = receive_ns
-        stamp_s = stamp_ns * 1e-9
+        stamp_s = stamp_ns / 1e9
         if index.scan_stamps_s and stamp_s <= index.scan_stamps_s[-1]:
             raise DatasetError(f"topic {index.points_topic}, message {number}: scan stamp {stamp_s:.9f} s is not "
                                f"after the previous message's {index.scan_stamps_s[-1]:.9f} s (unsorted or "
@@ -325,10 +325,10 @@ def _read_pose_topic(reader: BagReader, topic: str, msgtype: str, info: TopicInf
         problem = pose_problem(pose)
         if problem:
             raise DatasetError(f"topic {topic}, message {number}: {problem}", path=reader.path)
-        if stamps and stamp_ns * 1e-9 < stamps[-1]:
-            raise DatasetError(f"topic {topic}, message {number}: pose stamp {stamp_ns * 1e-9:.9f} s is before the "
+        if stamps and stamp_ns / 1e9 < stamps[-1]:
+            raise DatasetError(f"topic {topic}, message {number}: pose stamp {stamp_ns / 1e9:.9f} s is before the "
                                f"previous message's {stamps[-1]:.9f} s (unsorted pose times)", path=reader.path)
-        stamps.append(stamp_ns * 1e-9)
+        stamps.append(stamp_ns / 1e9)
         poses.append(pose)
         info.start_ns = receive_ns if info.start_ns is None else info.start_ns
         info.end_ns = receive_ns
@@ -355,7 +355,7 @@ def _read_tf(reader: BagReader, topics: dict[str, TopicInfo], parent: str, child
             for transform in msg.transforms:
                 stamp_ns, pose = pose_of_message(transform, "geometry_msgs/msg/TransformStamped")
                 key = (transform.header.frame_id.lstrip("/"), transform.child_frame_id.lstrip("/"))
-                edges[key].append((stamp_ns * 1e-9, pose))
+                edges[key].append((stamp_ns / 1e9, pose))
                 if topic == "/tf_static":
                     static.add(key)
     if not edges:

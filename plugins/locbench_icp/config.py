@@ -99,3 +99,6 @@ class IcpTrackingConfig(IcpConfig):
                                           "used as the velocity")
     deskew: bool = Field(True, description="when scans carry per-point times, move their points to "
                          "the scan stamp with the constant-velocity model before registering")
+    deskew_baseline_frames: int = Field(5, ge=1, description="the deskewing velocity is the mean motion "
+                                        "over this many past frames: over one frame, estimate errors feed "
+                                        "back through the deskewing and grow (seen: 0.3 -> 4 m in 40 frames)")

@@ -223,7 +223,7 @@ class IcpTrackingLocalizer(IcpLocalizer):
         super().__init__(config, guess_provider)
         self._previous: np.ndarray | None = None
         self._velocity = np.eye(4)  # T_prev^-1 @ T_current of the last frame pair
-        self._previous_stamp: float | None = None
+        self._track: list[tuple[float, np.ndarray]] = []  # (stamp, estimate) of the frames since a jump
 
     def _all_stage_configs(self) -> list[StageConfig]:
         return list(self.config.stages) + list(self.config.tracking_stages)
@@ -231,17 +231,26 @@ class IcpTrackingLocalizer(IcpLocalizer):
     def reset(self, sequence: Sequence) -> None:
         self._previous = None
         self._velocity = np.eye(4)
-        self._previous_stamp = None
+        self._track = []
+
+    def _deskew_motion(self) -> tuple[np.ndarray, float]:
+        """(motion, interval s) of the constant velocity used for deskewing: from the estimate
+        deskew_baseline_frames back (or the oldest since the last jump) to the previous one."""
+        if len(self._track) < 2:
+            return np.eye(4), 0.0
+        (t0, p0), (t1, p1) = self._track[max(0, len(self._track) - 1 - self.config.deskew_baseline_frames)], self._track[-1]
+        return np.linalg.inv(p0) @ p1, t1 - t0
 
     def localize(self, cloud: PointCloud) -> Pose:
         cfg = self.config
         self._diagnostics = {}
-        interval_s = cloud.timestamp - self._previous_stamp if self._previous_stamp is not None else 0.0
-        if cfg.deskew and cloud.point_times is not None and self._previous is not None and interval_s > 0:
-            from locbench.deskew import deskew_cloud
+        if cfg.deskew and cloud.point_times is not None:
+            motion, interval_s = self._deskew_motion()
+            if interval_s > 0:
+                from locbench.deskew import deskew_cloud
 
-            cloud = deskew_cloud(cloud, self._velocity, interval_s)
-            self._diagnostics["deskewed"] = True
+                cloud = deskew_cloud(cloud, motion, interval_s)
+                self._diagnostics["deskewed"] = True
         source = self._prepare(cloud)
         mode = "global"
         result: Alignment | None = None
@@ -269,6 +278,8 @@ class IcpTrackingLocalizer(IcpLocalizer):
             motion = np.linalg.inv(self._previous) @ pose.matrix
             if np.linalg.norm(motion[:3, 3]) <= cfg.max_frame_motion_scale * self._params["scan_voxel_m"]:
                 self._velocity = motion
+            else:
+                self._track = []
         self._previous = pose.matrix.copy()
-        self._previous_stamp = float(cloud.timestamp)
+        self._track = self._track[-cfg.deskew_baseline_frames:] + [(float(cloud.timestamp), pose.matrix.copy())]
         return pose

@@ -2,7 +2,9 @@
 
 Frames: KISS-ICP gives T_odom_sensor (odometry frame = first scan's sensor frame); the graph holds
 T_world_sensor of every frame of the current sequence, keyed by frame number. Per frame:
-1. odometry -> BetweenFactorPose3(k-1, k, T_odom_{k-1}^-1 T_odom_k), iSAM2 update;
+1. odometry -> BetweenFactorPose3(k-1, k, T_odom_{k-1}^-1 T_odom_k), iSAM2 update (scans with
+   per-point times are deskewed by KISS-ICP, and the global localizer is handed the scan deskewed
+   with that odometry motion);
 2. if a fix is due (no anchor yet; or, with `fixes`, k - last fix >= fix_every_frames or the
    marginal position std of frame k > fix_when_position_std_m) the global localizer (`icp`
    single-shot by default) localizes the scan and, when it reports convergence, a Huber-robust
@@ -251,6 +253,12 @@ class KissLocalizer(Localizer):
         T_odom = self._ensure_odometry().register(points, times, interval_s)
         self._previous_stamp = float(cloud.timestamp)
         self._odom_poses.append(T_odom)
+        if times is not None and interval_s and k > 0:
+            # The global localizer sees the scan deskewed with the odometry's motion over this frame
+            # (frame-to-local-map, so steadier than single-shot estimates): its fixes refer to the stamp.
+            from locbench.deskew import deskew_cloud
+
+            cloud = deskew_cloud(cloud, np.linalg.inv(self._odom_poses[k - 1]) @ T_odom, interval_s)
         self._online.append(None)
         diag: dict[str, float | int | str | bool] = {"fix": False}
         anchored = self._graph is not None
