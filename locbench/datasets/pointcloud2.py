@@ -60,18 +60,17 @@ def seconds_from_time_field(values: np.ndarray, stamp_s: float) -> np.ndarray:
     """Per-point times (s, relative to the scan stamp) from a time field's raw values: integers (and
     floats above 1e15) are nanoseconds, other floats seconds; values nearer the scan stamp than
     zero are absolute and made relative."""
-    v = values.astype(np.float64)
-    if not len(v):
-        return v
-    middle = float(np.median(v))
+    if not len(values):
+        return values.astype(np.float64)
+    middle = float(values[len(values) // 2])  # one value decides the unit; a median would sort 50k values
     if np.issubdtype(values.dtype, np.integer) or abs(middle) > ABSOLUTE_NS:
         stamp_ns = stamp_s * 1e9
         if abs(middle - stamp_ns) < abs(middle):  # absolute: subtract in integers (float64 loses ns)
             return (values.astype(np.int64) - int(round(stamp_ns))).astype(np.float64) * 1e-9
-        return v * 1e-9
+        return np.multiply(values, 1e-9, dtype=np.float64)
     if abs(middle - stamp_s) < abs(middle):
-        return v - stamp_s
-    return v
+        return np.subtract(values, stamp_s, dtype=np.float64)
+    return values.astype(np.float64)
 
 
 def decode_point_cloud2(msg: Any, stamp_s: float, *, time_field: str | None = None,
@@ -114,8 +113,9 @@ def decode_point_cloud2(msg: Any, stamp_s: float, *, time_field: str | None = No
     times = seconds_from_time_field(records[time_field], stamp_s) if time_field else None
     ring_name = next((n for n in RING_FIELDS if n in names), None)
     ring = records[ring_name].astype(np.int32) if ring_name else None
-    xyz = points[:, :3]
-    keep = np.isfinite(xyz).all(axis=1) & (xyz != 0).any(axis=1)
+    x, y, z = records["x"], records["y"], records["z"]
+    squared = x * x + y * y + z * z  # NaN or inf where a coordinate is; 0 for the all-zero points
+    keep = (squared > 0) & (squared < np.inf)
     if not keep.all():
         points = points[keep]
         times = times[keep] if times is not None else None

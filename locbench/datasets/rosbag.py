@@ -445,33 +445,57 @@ def index_bag(path: Path, options: RosbagOptions) -> tuple[BagIndex, BagReader]:
 
 
 class BagScans:
-    """Loads scan j of a bag lazily: seeks to its receive time through the bag's index and decodes
-    the PointCloud2 (points and per-point times)."""
+    """Loads scan j of a bag lazily and decodes its PointCloud2 (points and per-point times).
+
+    Frames read in order (the runner's way) stream through one pass over the topic; any other
+    access seeks to the message's receive time through the bag's index and streams on from there."""
+
+    SKIP_LIMIT = 32  # messages to read through before seeking is cheaper
 
     def __init__(self, reader: BagReader, index: BagIndex, keep: np.ndarray, point_time_field: str | None):
         self.reader = reader
         self.topic = index.points_topic
         self.msgtype = index.topics[self.topic].msgtype
         self.numbers = np.nonzero(keep)[0]  # message numbers in the topic of the kept scans
-        self.receive_ns = np.asarray(index.scan_receive_ns, dtype=np.int64)[keep]
-        self.ordinal = np.asarray(index.scan_ordinal)[keep]
+        self.all_receive_ns = np.asarray(index.scan_receive_ns, dtype=np.int64)
+        self.all_ordinal = np.asarray(index.scan_ordinal)
         self.stamps = np.asarray(index.scan_stamps_s)[keep]
         self.point_time_field = point_time_field
+        self._stream = None  # (iterator over the topic's raw messages, number of its next message)
 
     def where(self, j: int) -> str:
         return f"{self.reader.path}, topic {self.topic}, message {int(self.numbers[j])}"
 
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k != "_stream"} | {"_stream": None}
+
+    def _raw(self, number: int, frame: int):
+        if self._stream is None or not 0 <= number - self._stream[1] <= self.SKIP_LIMIT:
+            start = int(self.all_receive_ns[number])
+            messages = self.reader.messages(self.topic, start=start)
+            for _ in range(int(self.all_ordinal[number])):  # earlier messages with the same receive time
+                next(messages, None)
+            self._stream = (messages, number)
+        messages, next_number = self._stream
+        raw = None
+        while next_number <= number:
+            item = next(messages, None)
+            if item is None:
+                self._stream = None
+                raise DatasetError(f"topic {self.topic}, message {number}: not found (the bag changed since it "
+                                   "was opened?)", path=self.reader.path, frame=frame)
+            raw = item[2]
+            next_number += 1
+        self._stream = (messages, next_number)
+        return raw
+
     def __call__(self, j: int) -> tuple[np.ndarray, np.ndarray | None]:
-        t = int(self.receive_ns[j])
-        with self.reader._lock:
-            raws = [raw for _, _, raw in self.reader.messages(self.topic, start=t, stop=t + 1)]
         number = int(self.numbers[j])
-        if len(raws) <= self.ordinal[j]:
-            raise DatasetError(f"topic {self.topic}, message {number}: not found at its receive time {t} ns "
-                               "(the bag changed since it was opened?)", path=self.reader.path, frame=j)
-        msg = self.reader.deserialize(raws[self.ordinal[j]], self.msgtype, self.topic, number)
+        with self.reader._lock:
+            raw = self._raw(number, j)
+        msg = self.reader.deserialize(raw, self.msgtype, self.topic, number)
         decoded = decode_point_cloud2(msg, float(self.stamps[j]), time_field=self.point_time_field,
-                                      where=f"{self.where(j)}")
+                                      where=self.where(j))
         return decoded.points, decoded.point_times
 
 

@@ -59,6 +59,19 @@ def test_round_trip(tmp_path, storage, point_time, poses):
     assert seq.metadata["scans_outside_poses"] == 0
 
 
+@pytest.mark.parametrize("storage", ["ros1", "mcap"])
+def test_frames_in_any_order(tmp_path, storage):
+    """In-order reads stream through the topic; backward and long forward jumps seek."""
+    from locbench.datasets.rosbag import BagScans
+
+    source = make_sequence(frames=40, points=50)
+    path = write_rosbag(bag_path(tmp_path, storage), source, storage=storage)
+    seq = load_rosbag(path).sequences["run"]
+    order = [0, 1, 2, 39, 3, 38, 4, 0, 5] + list(range(6, 40, 7)) + [BagScans.SKIP_LIMIT + 5, 2]
+    for j in order:
+        np.testing.assert_array_equal(seq[j].points, source[j].points)
+
+
 def test_several_bags_split_by_name_and_registry_path(tmp_path):
     for k, name in enumerate(("mapping", "run2", "run3")):
         write_rosbag(tmp_path / f"{name}.bag", make_sequence(seed=k), storage="ros1")
