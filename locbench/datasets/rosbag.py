@@ -173,7 +173,8 @@ class TopicInfo:
     end_ns: int | None = None
 
     def summary(self) -> dict[str, Any]:
-        duration = (self.end_ns - self.start_ns) * 1e-9 if self.start_ns is not None and self.end_ns is not None else 0.0
+        seen = self.start_ns is not None and self.end_ns is not None
+        duration = (self.end_ns - self.start_ns) * 1e-9 if seen else 0.0
         rate = (self.count - 1) / duration if duration > 0 and self.count > 1 else None
         return {"type": self.msgtype, "messages": self.count, "duration_s": round(duration, 3),
                 "rate_hz": round(rate, 3) if rate else None}

@@ -238,7 +238,8 @@ class IcpTrackingLocalizer(IcpLocalizer):
         deskew_baseline_frames back (or the oldest since the last jump) to the previous one."""
         if len(self._track) < 2:
             return np.eye(4), 0.0
-        (t0, p0), (t1, p1) = self._track[max(0, len(self._track) - 1 - self.config.deskew_baseline_frames)], self._track[-1]
+        oldest = max(0, len(self._track) - 1 - self.config.deskew_baseline_frames)
+        (t0, p0), (t1, p1) = self._track[oldest], self._track[-1]
         return np.linalg.inv(p0) @ p1, t1 - t0
 
     def localize(self, cloud: PointCloud) -> Pose:

@@ -168,8 +168,9 @@ def test_convert_writes_a_folder_dataset_that_reads_back(tmp_path):
     poses = np.stack([xyzrpy_to_matrix((k, 0, 0, 0, 0, 0.1 * k)) for k in range(4)])
     from locbench.types import Dataset, Splits
 
-    seqs = {"a": Sequence("a", poses, np.arange(4) * 0.1 + 5, lambda j: (clouds[j], times[j]), {"environment": "outdoor"}),
-            "b": Sequence("b", poses, np.arange(4) * 0.1, lambda j: clouds[j], {"environment": "outdoor"})}
+    outdoor = {"environment": "outdoor"}
+    seqs = {"a": Sequence("a", poses, np.arange(4) * 0.1 + 5, lambda j: (clouds[j], times[j]), dict(outdoor)),
+            "b": Sequence("b", poses, np.arange(4) * 0.1, lambda j: clouds[j], dict(outdoor))}
     dataset = Dataset("mine", seqs, Splits(("a",), (), ("b",)), {"environment": "outdoor", "sensor": "x"})
     written = write_folder_dataset(dataset, tmp_path / "out")
     assert written == {"a": 4, "b": 4}

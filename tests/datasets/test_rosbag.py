@@ -89,13 +89,12 @@ def test_time_windows_and_dropped_scans(tmp_path):
     source = make_sequence(frames=10)
     # poses only for frames 2..9: scans 0 and 1 have no pose and are dropped
     path = write_rosbag(tmp_path / "w.bag", source, storage="ros1", poses="none")
-    rows = [f"{t:.9f} {m[0, 3]} {m[1, 3]} {m[2, 3]} 0 0 0 1" for t, m in zip(source.timestamps[2:], source.poses[2:])]
-    (tmp_path / "gt.tum").write_text("\n".join(rows) + "\n")
-    dataset = load_rosbag(path, poses_file=str(tmp_path / "gt.tum"), windows={"early": (0.0, 0.45), "late": (0.45, 2.0)})
+    tum = write_tum(tmp_path, source.subset(np.arange(2, 10)))
+    dataset = load_rosbag(path, poses_file=tum.name, windows={"early": (0.0, 0.45), "late": (0.45, 2.0)})
     early, late = dataset.sequences["early"], dataset.sequences["late"]
     assert len(early) == 3 and len(late) == 5  # frames 2-4 and 5-9
     assert early.metadata["scans_outside_poses"] == 2 and late.metadata["scans_outside_poses"] == 0
-    np.testing.assert_allclose(late.poses[:, :3, 3], source.poses[5:, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(late.poses, source.poses[5:], atol=1e-9)
     assert dataset.splits.map == ("early",) and dataset.splits.query == ("late",)
 
 
@@ -108,7 +107,8 @@ def test_extrinsic_and_time_offset(tmp_path):
     assert len(seq) == FRAMES - 1  # the last scan + 0.05 s is past the last pose
     from locbench.datasets.common import interpolate_poses
 
-    expected = interpolate_poses(source.timestamps[:-1] + 0.05, source.timestamps, source.poses) @ xyzrpy_to_matrix(extrinsic)
+    expected = interpolate_poses(source.timestamps[:-1] + 0.05, source.timestamps, source.poses)
+    expected = expected @ xyzrpy_to_matrix(extrinsic)
     np.testing.assert_allclose(seq.poses, expected, atol=1e-9)
     with pytest.raises(DatasetError, match="body_to_sensor: expected 6 numbers"):
         load_rosbag(path, body_to_sensor=[1.0, 2.0])
@@ -177,7 +177,8 @@ def test_several_cloud_topics_need_a_choice(tmp_path):
             writer.write(odom, ns, store.serialize_cdr(odometry(store, frame.pose.matrix, frame.timestamp),
                                                        "nav_msgs/msg/Odometry"))
     with pytest.raises(DatasetError, match=r"2 sensor_msgs/msg/PointCloud2 topics \(scans\); choose one with "
-                                           r"dataset_options points_topic: /front \(.*6 messages\); /rear \(.*3 messages\)"):
+                                           r"dataset_options points_topic: /front \(.*6 messages\); "
+                                           r"/rear \(.*3 messages\)"):
         load_rosbag(path)
     assert len(load_rosbag(path, points_topic="/rear").sequences["two"]) == 3
 
@@ -204,7 +205,8 @@ def test_unsorted_scan_stamps_name_topic_and_message(tmp_path, storage):
     else:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
-        writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        writer = Writer(path, version=9, storage_plugin=plugin)
     header_stamps = source.timestamps[[0, 1, 2, 4, 3, 5]]  # received in order, stamped out of order
     with writer:
         points = writer.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=store)
@@ -220,30 +222,40 @@ def write_tum(tmp_path, source):
     from locbench.types import rotation_to_quaternion
 
     rows = []
-    for t, m in zip(source.timestamps, source.poses):
+    for t, m in zip(source.frame_timestamps, source.frame_poses):
         q = rotation_to_quaternion(m[:3, :3])
-        rows.append(f"{t:.9f} {m[0, 3]:.12g} {m[1, 3]:.12g} {m[2, 3]:.12g} {q[1]:.12g} {q[2]:.12g} {q[3]:.12g} {q[0]:.12g}")
+        values = [*m[:3, 3], q[1], q[2], q[3], q[0]]
+        rows.append(f"{t:.9f} " + " ".join(f"{v:.12g}" for v in values))
     path = tmp_path / "poses.tum"
     path.write_text("\n".join(rows) + "\n")
     return path
 
 
-def test_unsorted_pose_stamps_are_an_error(tmp_path):
+def write_ros1_with_odometry(path, source, cloud=None, odometry_stamp=None):
+    """A ROS 1 bag of /points and /odom written message by message, so a test can bend one:
+    cloud(j, msg) may change scan j's message, odometry_stamp(j, stamp) its pose stamp."""
     from rosbags.rosbag1 import Writer
 
-    source = make_sequence()
     store = _store("ros1")
-    path = tmp_path / "odo.bag"
     with Writer(path) as writer:
         points = writer.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=store)
         odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
-        for j in range(FRAMES):
+        for j in range(len(source)):
             frame = source[j]
             ns = int(round(frame.timestamp * 1e9))
-            writer.write(points, ns, store.serialize_ros1(point_cloud2(store, frame.points, frame.timestamp, "l", None,
-                                                                       "none"), "sensor_msgs/msg/PointCloud2"))
-            stamp = frame.timestamp if j != 3 else frame.timestamp - 0.25
-            writer.write(odom, ns, store.serialize_ros1(odometry(store, frame.pose.matrix, stamp), "nav_msgs/msg/Odometry"))
+            msg = point_cloud2(store, frame.points, frame.timestamp, "lidar", None, "none")
+            if cloud is not None:
+                cloud(j, msg)
+            writer.write(points, ns, store.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2"))
+            stamp = frame.timestamp if odometry_stamp is None else odometry_stamp(j, frame.timestamp)
+            msg = odometry(store, frame.pose.matrix, stamp)
+            writer.write(odom, ns, store.serialize_ros1(msg, "nav_msgs/msg/Odometry"))
+    return path
+
+
+def test_unsorted_pose_stamps_are_an_error(tmp_path):
+    path = write_ros1_with_odometry(tmp_path / "odo.bag", make_sequence(),
+                                    odometry_stamp=lambda j, stamp: stamp - 0.25 if j == 3 else stamp)
     with pytest.raises(DatasetError, match=r"odo\.bag: topic /odom, message 3: pose stamp .* is before the previous"):
         load_rosbag(path)
 
@@ -254,7 +266,8 @@ def test_truncated_bag_is_a_dataset_error_naming_it(tmp_path, storage):
     data_file = path if storage == "ros1" else next(p for p in path.iterdir() if p.suffix in (".db3", ".mcap"))
     data = data_file.read_bytes()
     data_file.write_bytes(data[: len(data) // 2])
-    with pytest.raises(DatasetError, match=r"cut"):
+    message = r"cut(\.bag)?: cannot open the bag: .*\(truncated, unindexed or not a bag\?\)"
+    with pytest.raises(DatasetError, match=message):
         dataset = load_rosbag(path)
         for seq in dataset.sequences.values():  # a bag whose index survived fails on reading a frame
             for j in range(len(seq)):
@@ -262,24 +275,12 @@ def test_truncated_bag_is_a_dataset_error_naming_it(tmp_path, storage):
 
 
 def test_truncated_message_names_bag_topic_and_message(tmp_path):
-    source = make_sequence()
-    store = _store("ros1")
-    from rosbags.rosbag1 import Writer
+    def claim_more_points(j, msg):
+        if j == 2:  # claims more points than its data holds
+            msg.width += 10
+            msg.row_step += 10 * msg.point_step
 
-    path = tmp_path / "short.bag"
-    with Writer(path) as writer:
-        points = writer.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=store)
-        odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
-        for j in range(FRAMES):
-            frame = source[j]
-            msg = point_cloud2(store, frame.points, frame.timestamp, "l", None, "none")
-            if j == 2:  # claims more points than its data holds
-                msg.width += 10
-                msg.row_step += 10 * msg.point_step
-            ns = int(round(frame.timestamp * 1e9))
-            writer.write(points, ns, store.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2"))
-            writer.write(odom, ns, store.serialize_ros1(odometry(store, frame.pose.matrix, frame.timestamp),
-                                                        "nav_msgs/msg/Odometry"))
+    path = write_ros1_with_odometry(tmp_path / "short.bag", make_sequence(), cloud=claim_more_points)
     seq = load_rosbag(path).sequences["short"]
     seq[1]
     with pytest.raises(DatasetError, match=r"short\.bag, topic /points, message 2: .*truncated message"):
