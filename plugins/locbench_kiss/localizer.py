@@ -250,7 +250,8 @@ class KissLocalizer(Localizer):
         k = len(self._odom_poses)
         interval_s = cloud.timestamp - self._previous_stamp if self._previous_stamp is not None else None
         times = cloud.point_times if cfg.deskew else None
-        T_odom = self._ensure_odometry().register(points, times, interval_s)
+        odometry = self._ensure_odometry()
+        T_odom = odometry.register(points) if times is None else odometry.register(points, times, interval_s)
         self._previous_stamp = float(cloud.timestamp)
         self._odom_poses.append(T_odom)
         if times is not None and interval_s and k > 0:
