@@ -405,6 +405,16 @@ def _read_tf(reader: BagReader, topics: dict[str, TopicInfo], parent: str, child
     return times, total, names
 
 
+def _beside(bag: Path, name: str) -> Path:
+    """A file named in the options: as given, else relative to the bag's folder."""
+    path = Path(name).expanduser()
+    if not path.is_absolute() and not path.exists():
+        path = bag.parent / path
+    if not path.is_file():
+        raise DatasetError("file named in dataset_options does not exist", path=path)
+    return path
+
+
 def index_bag(path: Path, options: RosbagOptions) -> tuple[BagIndex, BagReader]:
     """One pass over a bag: its topics, the scan stamps (header only, no point decoding) and the
     T_world_body samples."""
@@ -414,17 +424,17 @@ def index_bag(path: Path, options: RosbagOptions) -> tuple[BagIndex, BagReader]:
     index = BagIndex(path, storage_of(path), topics, points_topic)
     _index_scans(reader, index, options.stamp)
     if options.poses_file is not None:
-        pose_path = Path(options.poses_file).expanduser()
-        if not pose_path.is_absolute() and not pose_path.exists():
-            pose_path = path.parent / pose_path
+        pose_path = _beside(path, options.poses_file)
         poses, stamps, fmt = read_pose_file(pose_path)
         if stamps is None:
             if options.poses_times_file is None:
                 raise DatasetError("a KITTI poses_file needs poses_times_file (one time in s per pose)",
                                    path=pose_path)
-            stamps = read_times(Path(options.poses_times_file).expanduser())
+            times_path = _beside(path, options.poses_times_file)
+            stamps = read_times(times_path)
             if len(stamps) != len(poses):
-                raise DatasetError(f"{len(stamps)} times for {len(poses)} poses", path=options.poses_times_file)
+                raise DatasetError(f"{len(stamps)} times for {len(poses)} poses in {pose_path}", path=times_path,
+                                   line=min(len(stamps), len(poses)) + 1)
         index.pose_source = f"{fmt} file {pose_path}"
         index.pose_stamps_s, index.poses = np.asarray(stamps, dtype=np.float64), poses
     elif options.tf_frames is not None:

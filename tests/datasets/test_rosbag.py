@@ -98,6 +98,24 @@ def test_time_windows_and_dropped_scans(tmp_path):
     assert dataset.splits.map == ("early",) and dataset.splits.query == ("late",)
 
 
+def test_kitti_poses_file_with_times(tmp_path):
+    from locbench.datasets.common import write_kitti_poses, write_times
+
+    source = make_sequence()
+    path = write_rosbag(tmp_path / "k.bag", source, storage="ros1", poses="none")
+    write_kitti_poses(tmp_path / "poses.txt", source.poses)
+    write_times(tmp_path / "times.txt", source.timestamps)
+    seq = load_rosbag(path, poses_file="poses.txt", poses_times_file="times.txt").sequences["k"]
+    np.testing.assert_allclose(seq.poses, source.poses, atol=1e-6)
+    with pytest.raises(DatasetError, match="a KITTI poses_file needs poses_times_file"):
+        load_rosbag(path, poses_file="poses.txt")
+    write_times(tmp_path / "times.txt", source.timestamps[:-1])
+    with pytest.raises(DatasetError, match=r"times\.txt, line 6: 5 times for 6 poses"):
+        load_rosbag(path, poses_file="poses.txt", poses_times_file="times.txt")
+    with pytest.raises(DatasetError, match=r"nope\.txt: file named in dataset_options does not exist"):
+        load_rosbag(path, poses_file="nope.txt")
+
+
 def test_extrinsic_and_time_offset(tmp_path):
     source = make_sequence()
     path = write_rosbag(tmp_path / "x.bag", source, storage="ros1")
