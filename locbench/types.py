@@ -314,7 +314,7 @@ class Sequence:
     name: str
     poses: np.ndarray | None
     timestamps: np.ndarray
-    load_points: Callable[[int], np.ndarray]
+    load_points: Callable[[int], np.ndarray | tuple[np.ndarray, np.ndarray | None]]
     metadata: dict = field(default_factory=dict)
     sources: list[str] | None = None  # per-frame file path (for messages), when there is one
     indices: np.ndarray | None = None  # frame subset of a parent sequence (views)

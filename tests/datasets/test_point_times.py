@@ -149,6 +149,10 @@ def test_rolling_shutter_town_has_point_times(tmp_path):
     assert frame.point_times.min() >= 0 and frame.point_times.max() == pytest.approx(0.1 * 199 / 200)
     assert moving.sequences["full1"].sources[0].endswith("000000.npy")
     np.testing.assert_array_equal(moving.sequences["full1"].poses, static.sequences["full1"].poses)
+    room = open_world("synthetic-room", size="quick", cache_dir=tmp_path,
+                      params={"sequences": 1, "frames_per_sequence": 3, "azimuth_steps": 200, "rolling_shutter": True})
+    times = room.sequences["seq-01"][1].point_times
+    assert times.min() >= 0 and times.max() == pytest.approx(0.1 * 199 / 200)
 
 
 def test_default_world_parameters_keep_their_cache_keys():
