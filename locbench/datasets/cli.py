@@ -23,10 +23,27 @@ def _registry():
     return get_registry()
 
 
-def _open(selector: str, size: str, seed: int, progress: bool = True):
+OPTION_HELP = "a dataset option KEY=VALUE (VALUE read as YAML, e.g. tf_frames=[map,base_link]); repeatable"
+
+
+def _params(options: list[str] | None) -> dict:
+    """dataset_options from repeated --option KEY=VALUE (the loader validates keys and values)."""
+    import yaml
+
+    params = {}
+    for item in options or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected KEY=VALUE, got {item!r}", param_hint="--option")
+        params[key.strip()] = yaml.safe_load(value)
+    return params
+
+
+def _open(selector: str, size: str, seed: int, progress: bool = True, options: list[str] | None = None):
     from locbench.registry import DatasetOptions
 
-    return _registry().open_dataset(selector, DatasetOptions(size=size, seed=seed, progress=progress))
+    return _registry().open_dataset(selector, DatasetOptions(size=size, seed=seed, progress=progress,
+                                                             params=_params(options)))
 
 
 def _size_option(value: str) -> str:
@@ -115,9 +132,10 @@ def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
          plot: Optional[Path] = typer.Option(None, "--plot", help="write a PNG of routes and one scan"),
          size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=_size_option),
          seed: int = typer.Option(0, "--seed"),
+         option: Optional[list[str]] = typer.Option(None, "--option", "-o", help=OPTION_HELP),
          as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table")) -> None:
-    """Splits, frame counts, route length and points per scan of a dataset."""
-    dataset = _open(name, size, seed)
+    """Splits, frame counts, route length and points per scan of a dataset (bags: every topic too)."""
+    dataset = _open(name, size, seed, options=option)
     summary = dataset_summary(dataset)
     if as_json:
         typer.echo(json.dumps(summary, indent=1, default=str))
@@ -187,12 +205,13 @@ def convert(source: str = typer.Argument(..., help="NAME or KIND:PATH, e.g. rosb
             destination: Path = typer.Argument(..., help="new folder (must not exist or be empty)"),
             size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=_size_option),
             seed: int = typer.Option(0, "--seed"),
+            option: Optional[list[str]] = typer.Option(None, "--option", "-o", help=OPTION_HELP),
             progress: bool = typer.Option(True, "--progress/--no-progress")) -> None:
     """Write any dataset into the folder layout (scans decoded once; read back as folder:DST)."""
     from locbench.datasets.folder import write_folder_dataset
 
     start = time.perf_counter()
-    dataset = _open(source, size, seed, progress)
+    dataset = _open(source, size, seed, progress, options=option)
     written = write_folder_dataset(dataset, destination, progress=progress)
     seconds = time.perf_counter() - start
     frames = sum(written.values())

@@ -211,3 +211,8 @@ def test_convert_and_info_cli_on_a_bag(tmp_path):
     np.testing.assert_array_equal(back[4].points, original[4].points)
     np.testing.assert_allclose(back[4].point_times, original[4].point_times, atol=1e-9)
     np.testing.assert_allclose(back.poses, original.poses, atol=1e-8)
+    tf_bag = write_rosbag(tmp_path / "tf.bag", make_sequence(), storage="ros1", poses="tf")
+    assert runner.invoke(app, ["info", f"rosbag:{tf_bag}"]).exit_code != 0  # no pose topic
+    with_option = runner.invoke(app, ["info", f"rosbag:{tf_bag}", "--json", "-o", "tf_frames=[world, sensor]"])
+    assert with_option.exit_code == 0, with_option.output
+    assert json.loads(with_option.output)["bags"]["tf"]["pose_source"] == "/tf world -> sensor"
