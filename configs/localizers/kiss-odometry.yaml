@@ -21,3 +21,4 @@ fix_consistency_deg: 3.0
 bootstrap_fixes: 2
 huber_k: 1.345
 deskew: true  # with per-point times: KISS-ICP's deskewing
+deskew_baseline_frames: 5

@@ -56,6 +56,9 @@ class KissConfig(StrictModel):
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
     deskew: bool = Field(True, description="when scans carry per-point times, deskew them with "
                          "KISS-ICP's constant-velocity deskewing")
+    deskew_baseline_frames: int = Field(5, ge=1, description="the deskewing velocity is the odometry's "
+                                        "mean motion over this many frames (over one frame, odometry "
+                                        "errors feed back through the deskewing)")
 
     def resolved(self, environment: str) -> dict[str, float]:
         defaults = ENVIRONMENT_DEFAULTS.get(environment, ENVIRONMENT_DEFAULTS["outdoor"])

@@ -149,7 +149,8 @@ class KissLocalizer(Localizer):
             p = self._params
             self._odometry = KissOdometry(max_range_m=p["max_range_m"], min_range_m=p["min_range_m"],
                                           voxel_size_m=p["voxel_size_m"],
-                                          max_num_threads=self.config.max_num_threads)
+                                          max_num_threads=self.config.max_num_threads,
+                                          deskew_baseline_frames=self.config.deskew_baseline_frames)
         return self._odometry
 
     def _odometry_noise(self, relative: np.ndarray) -> dict[str, float]:
