@@ -38,7 +38,7 @@ def mean_error(localizer, sequence) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method, gain", [("icp-tracking", 0.5), ("kiss", 0.6)])  # seen: 0.10 vs 0.84 m, 0.27 vs 0.82 m
+@pytest.mark.parametrize("method, gain", [("icp-tracking", 0.5), ("kiss", 0.5)])  # seen: 0.10 vs 0.84 m, 0.16 vs 0.82 m
 def test_deskewing_lowers_the_error(distorted_town, method, gain):
     registry, dataset = distorted_town
     query = dataset.split("query")[0]
