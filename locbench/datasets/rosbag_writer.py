@@ -111,23 +111,28 @@ def tf_message(store, transforms: list[tuple[str, str, np.ndarray]], stamp_s: fl
     return t["tf2_msgs/msg/TFMessage"](transforms=out)
 
 
+def open_writer(path: Path, storage: Storage):
+    """(rosbags writer, typestore, serialize(msg, msgtype) -> bytes) for a new bag at `path`; use the
+    writer as a context manager."""
+    store = _store(storage)
+    serialize = store.serialize_ros1 if storage == "ros1" else store.serialize_cdr
+    if storage == "ros1":
+        from rosbags.rosbag1 import Writer
+
+        return Writer(path), store, serialize
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    return Writer(path, version=9, storage_plugin=plugin), store, serialize
+
+
 def write_rosbag(path: Path, sequence: Sequence, *, storage: Storage = "ros1", point_time: PointTime = "none",
                  poses: Literal["odometry", "tf", "none"] = "odometry", points_topic: str = "/points",
                  pose_topic: str = "/odom", frames: list[int] | None = None, with_ring: bool = False) -> Path:
     """Write `sequence`'s frames (or those listed in `frames`) into a bag at `path` (a `.bag` file for
     ros1, a folder for sqlite3 / mcap). Each scan is received at its stamp; poses are written at the
     scan stamps. Returns the path."""
-    store = _store(storage)
-    serialize = store.serialize_ros1 if storage == "ros1" else store.serialize_cdr
-    if storage == "ros1":
-        from rosbags.rosbag1 import Writer
-
-        writer = Writer(path)
-    else:
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
-        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        writer = Writer(path, version=9, storage_plugin=plugin)
+    writer, store, serialize = open_writer(path, storage)
     with writer:
         points_conn = writer.add_connection(points_topic, "sensor_msgs/msg/PointCloud2", typestore=store)
         pose_conn = None

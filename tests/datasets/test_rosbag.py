@@ -11,7 +11,7 @@ from locbench.datasets.common import xyzrpy_to_matrix
 from locbench.datasets.loaders import open_loader
 from locbench.datasets.pointcloud2 import decode_point_cloud2, seconds_from_time_field
 from locbench.datasets.rosbag import load_rosbag
-from locbench.datasets.rosbag_writer import _store, odometry, point_cloud2, write_rosbag
+from locbench.datasets.rosbag_writer import _store, odometry, open_writer, point_cloud2, write_rosbag
 from locbench.errors import ConfigError, DatasetError
 from locbench.registry import DatasetOptions
 from locbench.types import Sequence
@@ -213,18 +213,8 @@ def test_no_poses_is_an_error_naming_the_bag(tmp_path):
 @pytest.mark.parametrize("storage", ["ros1", "sqlite3", "mcap"])
 def test_unsorted_scan_stamps_name_topic_and_message(tmp_path, storage):
     source = make_sequence()
-    store = _store(storage)
     path = bag_path(tmp_path, storage, "unsorted")
-    serialize = store.serialize_ros1 if storage == "ros1" else store.serialize_cdr
-    if storage == "ros1":
-        from rosbags.rosbag1 import Writer
-
-        writer = Writer(path)
-    else:
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
-        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        writer = Writer(path, version=9, storage_plugin=plugin)
+    writer, store, serialize = open_writer(path, storage)
     header_stamps = source.timestamps[[0, 1, 2, 4, 3, 5]]  # received in order, stamped out of order
     with writer:
         points = writer.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=store)
