@@ -33,6 +33,7 @@ from pydantic import Field
 from locbench import hookimpl
 from locbench.config import StrictModel
 from locbench.protocols import FitContext, Localizer
+from locbench.registry import Dependency
 from locbench.types import PointCloud, Pose, Sequence
 
 NAME = "gate-seeded"
@@ -57,10 +58,10 @@ def _spin_cpu_until(target_process_time: float) -> None:
 class SeededLocalizer(Localizer):
     """Delegates everything to the inner method; changes only what its config seeds."""
 
-    def __init__(self, config: SeededConfig, registry):
+    def __init__(self, config: SeededConfig, inner: Localizer):
+        """inner: the wrapped method, built by the registry (a declared dependency)."""
         super().__init__(config)
-        spec = registry.localizer(config.inner)
-        self.inner = spec.create(spec.make_config(config.inner_config))
+        self.inner = inner
         self.sequential = type(self.inner).sequential
         self.trains = type(self.inner).trains
         self._count = 0
@@ -118,11 +119,12 @@ class InterleavedLocalizer(Localizer):
     runs each variant once, the order rotating from call to call, and reports each variant's CPU
     time as the diagnostic `cpu_ms@<variant>`; it answers with the first variant's pose."""
 
-    def __init__(self, config: InterleavedConfig, registry):
+    def __init__(self, config: InterleavedConfig, inners: dict[str, Localizer]):
+        """inners: one built instance of the wrapped method per variant (declared dependencies)."""
         super().__init__(config)
         if not config.variants:
             raise ValueError("gate-interleaved needs at least one variant")
-        self.variants = {name: SeededLocalizer(SeededConfig(inner=config.inner, **changes), registry)
+        self.variants = {name: SeededLocalizer(SeededConfig(inner=config.inner, **changes), inners[name])
                          for name, changes in config.variants.items()}
         self.first = next(iter(self.variants))
         self._count = 0
@@ -167,9 +169,12 @@ class _Plugin:
 
     @hookimpl
     def locbench_register_localizers(self, registry) -> None:
-        registry.add_localizer(NAME, lambda config: SeededLocalizer(config, registry), SeededConfig,
+        registry.add_localizer(NAME, SeededLocalizer, SeededConfig,
+                               dependencies=lambda cfg: {"inner": Dependency(cfg.inner, cfg.inner_config)},
                                description="wraps a method and seeds a known regression (gate benchmark)")
-        registry.add_localizer(INTERLEAVED, lambda config: InterleavedLocalizer(config, registry), InterleavedConfig,
+        registry.add_localizer(INTERLEAVED, lambda config, **inners: InterleavedLocalizer(config, inners),
+                               InterleavedConfig,
+                               dependencies=lambda cfg: {name: Dependency(cfg.inner) for name in cfg.variants},
                                description="seeded variants of a method timed frame by frame in one process")
 
 

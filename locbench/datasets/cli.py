@@ -1,5 +1,5 @@
-"""`locbench datasets ...`: list and info (with a PNG plot). Mounted by locbench.cli, which also adds
-`generate` from locbench.sim.cli (the simulated worlds build on datasets, not the reverse).
+"""`locbench datasets ...`: list, info (with a PNG plot) and convert. Mounted by locbench.cli, which
+also adds `generate` from locbench.sim.cli (the simulated worlds build on datasets, not the reverse).
 
 Library errors propagate as LocbenchError subclasses; the core CLI turns them into exit codes.
 """
@@ -7,6 +7,7 @@ Library errors propagate as LocbenchError subclasses; the core CLI turns them in
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -23,10 +24,27 @@ def _registry():
     return get_registry()
 
 
-def _open(selector: str, size: str, seed: int, progress: bool = True):
+OPTION_HELP = "a dataset option KEY=VALUE (VALUE read as YAML, e.g. tf_frames=[map,base_link]); repeatable"
+
+
+def _params(options: list[str] | None) -> dict:
+    """dataset_options from repeated --option KEY=VALUE (the loader validates keys and values)."""
+    import yaml
+
+    params = {}
+    for item in options or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected KEY=VALUE, got {item!r}", param_hint="--option")
+        params[key.strip()] = yaml.safe_load(value)
+    return params
+
+
+def _open(selector: str, size: str, seed: int, progress: bool = True, options: list[str] | None = None):
     from locbench.registry import DatasetOptions
 
-    return _registry().open_dataset(selector, DatasetOptions(size=size, seed=seed, progress=progress))
+    return _registry().open_dataset(selector, DatasetOptions(size=size, seed=seed, progress=progress,
+                                                             params=_params(options)))
 
 
 def size_option(value: str) -> str:
@@ -63,12 +81,15 @@ def dataset_summary(dataset, frames_to_sample: int = 3) -> dict:
         row["points_per_scan"] = int(np.mean([len(seq[int(i)].points) for i in picks]))
         role = [r for r in ("map", "validation", "query") if name in getattr(dataset.splits, r)]
         row["role"] = role[0] if role else "-"
+        for key in ("scans_outside_poses", "scans_outside_ground_truth"):
+            if key in seq.metadata:
+                row["scans_dropped"] = int(seq.metadata[key])
         rows[name] = row
     return {"name": dataset.name,
             "splits": {"map": list(dataset.splits.map), "validation": list(dataset.splits.validation),
                        "query": list(dataset.splits.query)},
             "metadata": {k: v for k, v in dataset.metadata.items() if not isinstance(v, (dict, list))},
-            "sequences": rows}
+            "sequences": rows, **({"bags": dataset.metadata["bags"]} if "bags" in dataset.metadata else {})}
 
 
 def plot_dataset(dataset, path: Path) -> None:
@@ -112,9 +133,10 @@ def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
          plot: Optional[Path] = typer.Option(None, "--plot", help="write a PNG of routes and one scan"),
          size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=size_option),
          seed: int = typer.Option(0, "--seed", help="Seed of the generator (or loader)."),
+         option: Optional[list[str]] = typer.Option(None, "--option", "-o", help=OPTION_HELP),
          as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table")) -> None:
-    """Splits, frame counts, route length and points per scan of a dataset."""
-    dataset = _open(name, size, seed)
+    """Splits, frame counts, route length and points per scan of a dataset (bags: every topic too)."""
+    dataset = _open(name, size, seed, options=option)
     summary = dataset_summary(dataset)
     if as_json:
         typer.echo(json.dumps(summary, indent=1, default=str))
@@ -128,11 +150,46 @@ def info(name: str = typer.Argument(..., help="NAME or KIND:PATH"),
                       f"sensor={meta.get('sensor')}  recall radius={meta.get('recall_radius_m')} m")
         for role, names in summary["splits"].items():
             console.print(f"  {role}: {', '.join(names) or '-'}")
-        table = Table("sequence", "role", "frames", "route (m)", "duration (s)", "points/scan")
+        table = Table("sequence", "role", "frames", "route (m)", "duration (s)", "points/scan",
+                      "dropped (no pose)")
         for seq_name, row in summary["sequences"].items():
             table.add_row(seq_name, row["role"], str(row["frames"]), str(row.get("route_m", "-")),
-                          str(row["duration_s"]), str(row["points_per_scan"]))
+                          str(row["duration_s"]), str(row["points_per_scan"]), str(row.get("scans_dropped", "-")))
         console.print(table)
+        for bag, info in summary.get("bags", {}).items():
+            topics = Table("topic", "type", "messages", "rate (Hz)", "duration (s)",
+                           title=f"bag {bag} ({info['storage']}): scans from {info['points_topic']}, "
+                                 f"poses from {info['pose_source']}")
+            for topic, t in info["topics"].items():
+                topics.add_row(topic, t["type"], str(t["messages"]), str(t["rate_hz"] or "-"), str(t["duration_s"]))
+            console.print(topics)
     if plot is not None:
         plot_dataset(dataset, plot)
         typer.echo(f"wrote {plot}")
+
+
+def _disk_bytes(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+@app.command()
+def convert(source: str = typer.Argument(..., help="NAME or KIND:PATH, e.g. rosbag:run.bag"),
+            destination: Path = typer.Argument(..., help="new folder (must not exist or be empty)"),
+            size: str = typer.Option("quick", "--size", help=SIZE_HELP, callback=size_option),
+            seed: int = typer.Option(0, "--seed", help="Seed of the generator (or loader)."),
+            option: Optional[list[str]] = typer.Option(None, "--option", "-o", help=OPTION_HELP),
+            progress: bool = typer.Option(True, "--progress/--no-progress",
+                                          help="Show progress while converting.")) -> None:
+    """Write any dataset into the folder layout (scans decoded once; read back as folder:DST)."""
+    from locbench.datasets.folder import write_folder_dataset
+
+    start = time.perf_counter()
+    dataset = _open(source, size, seed, progress, options=option)
+    written = write_folder_dataset(dataset, destination, progress=progress)
+    seconds = time.perf_counter() - start
+    frames = sum(written.values())
+    typer.echo(json.dumps({"source": source, "destination": str(destination), "sequences": written,
+                           "frames": frames, "seconds": round(seconds, 2),
+                           "frames_per_second": round(frames / seconds, 1) if seconds > 0 else None,
+                           "disk_mb": round(_disk_bytes(destination) / 1e6, 1),
+                           "open_as": f"folder:{destination}"}, indent=1))

@@ -14,12 +14,14 @@ def _functions() -> dict[str, Any]:
     """Loader name -> function (imported on first use: `locbench --help` does not load them)."""
     from locbench.datasets.folder import load_folder
     from locbench.datasets.kitti import load_kitti
+    from locbench.datasets.mulran import load_mulran
     from locbench.datasets.nclt import load_nclt
     from locbench.datasets.oxford import load_oxford
+    from locbench.datasets.rosbag import load_rosbag
     from locbench.datasets.vreloc import load_vreloc
 
     return {"folder": load_folder, "kitti": load_kitti, "oxford": load_oxford, "vreloc": load_vreloc,
-            "nclt": load_nclt}
+            "nclt": load_nclt, "mulran": load_mulran, "rosbag": load_rosbag}
 
 
 def open_loader(kind: str, options: DatasetOptions) -> Dataset:

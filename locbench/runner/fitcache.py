@@ -40,7 +40,7 @@ import locbench
 from locbench.errors import ResultsError
 from locbench.registry import ClosureNode, DatasetSpec
 from locbench.results import write_json
-from locbench.types import Dataset, Sequence
+from locbench.types import Dataset, Sequence, split_loaded
 
 KEY_VERSION = 2  # bump when the key's recipe changes
 
@@ -194,7 +194,7 @@ class ContentHashStore:
 
 def sequence_content_hash(sequence: Sequence, store: ContentHashStore) -> str:
     """Hash of the scans a sequence's frames load: each scan file's digest, or the loaded points'
-    bytes when a frame has no file (in-memory and generated sequences)."""
+    (and per-point times') bytes when a frame has no file of its own (in-memory sequences, bags)."""
     h = hashlib.blake2b(digest_size=16)
     for i in range(len(sequence)):
         j = int(sequence.indices[i])
@@ -202,9 +202,11 @@ def sequence_content_hash(sequence: Sequence, store: ContentHashStore) -> str:
         if source and os.path.isfile(source):
             h.update(store.file_digest(Path(source)).encode())
         else:
-            points = np.ascontiguousarray(sequence.load_points(j))
-            h.update(str(points.dtype).encode() + str(points.shape).encode())
-            h.update(points.tobytes())
+            for array in split_loaded(sequence.load_points(j)):  # points, and per-point times if any
+                if array is not None:
+                    array = np.ascontiguousarray(array)
+                    h.update(str(array.dtype).encode() + str(array.shape).encode())
+                    h.update(array.tobytes())
     return h.hexdigest()
 
 

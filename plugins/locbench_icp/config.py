@@ -96,3 +96,8 @@ class IcpTrackingConfig(IcpConfig):
     max_frame_motion_scale: float = Field(20.0, gt=0, description="an inter-frame motion longer "
                                           "than this x scan_voxel_m (a jump, a kidnapping) is not "
                                           "used as the velocity")
+    deskew: bool = Field(True, description="when scans carry per-point times, move their points to "
+                         "the scan stamp with the constant-velocity model before registering")
+    deskew_baseline_frames: int = Field(5, ge=1, description="the deskewing velocity is the mean motion "
+                                        "over this many past frames: over one frame, estimate errors feed "
+                                        "back through the deskewing and grow (seen: 0.3 -> 4 m in 40 frames)")

@@ -55,6 +55,11 @@ class KissConfig(StrictModel):
     bootstrap_fixes: int = Field(2, ge=0, description="extra fixes on the frames right after the "
                                  "anchor, so a stuck start of the odometry is caught at once")
     huber_k: float | None = Field(1.345, gt=0, description="Huber threshold (whitened); None: Gaussian")
+    deskew: bool = Field(True, description="when scans carry per-point times, deskew them with "
+                         "KISS-ICP's constant-velocity deskewing")
+    deskew_baseline_frames: int = Field(5, ge=1, description="the deskewing velocity is the odometry's "
+                                        "mean motion over this many frames (over one frame, odometry "
+                                        "errors feed back through the deskewing)")
 
     def resolved(self, environment: str) -> dict[str, float]:
         """max_range_m, min_range_m, voxel_size_m with None replaced by the environment default."""

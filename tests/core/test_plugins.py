@@ -42,7 +42,7 @@ def test_simulated_worlds_register_from_sim_and_loaders_from_datasets():
     loaded = load_plugins(autoload=False)
     info = {p.name: p for p in loaded.plugins}
     assert info["sim"].datasets == ["synthetic-town", "synthetic-room"]
-    assert info["datasets"].datasets == ["kitti", "oxford", "vreloc", "nclt", "folder"]
+    assert info["datasets"].datasets == ["kitti", "oxford", "vreloc", "nclt", "mulran", "rosbag", "folder"]
     assert not loaded.registry.dataset("synthetic-town").takes_path
     assert loaded.registry.dataset("kitti").takes_path
 

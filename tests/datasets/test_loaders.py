@@ -260,7 +260,7 @@ def test_every_loader_is_dispatched_and_an_unknown_one_is_named():
     from locbench.errors import ConfigError
     from locbench.registry import DatasetOptions
 
-    with pytest.raises(ConfigError, match="loaders: folder, kitti, nclt, oxford, vreloc"):
+    with pytest.raises(ConfigError, match="loaders: folder, kitti, mulran, nclt, oxford, rosbag, vreloc"):
         open_loader("lidar-x", DatasetOptions())
     with pytest.raises(ConfigError, match=r"unknown keys \['nope'\]"):
         open_loader("nclt", DatasetOptions(params={"nope": 1}))
