@@ -10,6 +10,10 @@ from locbench.runner import RunConfig, run_benchmark
 
 PLUGIN = textwrap.dedent('''
     import ctypes, os, signal, time
+
+    # Long against the 0.5-1 s deadlines, short enough that a broken deadline fails the test
+    # (the frame comes back late and succeeds) instead of hanging the suite.
+    HANG_S = 20
     import numpy as np
     from locbench import hookimpl
     from locbench.config import StrictModel
@@ -35,11 +39,11 @@ PLUGIN = textwrap.dedent('''
             if self.calls == self.config.crash_on_call:
                 ctypes.string_at(0)  # a segfault, as a bug in native code would give
             if self.calls == self.config.hang_on_call:
-                time.sleep(3600)
+                time.sleep(HANG_S)
             if self.calls == self.config.native_hang_on_call:
                 # Native code that never returns to the interpreter: no Python signal handler runs.
                 signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
-                time.sleep(3600)
+                time.sleep(HANG_S)
             return super().localize(cloud)
 
 

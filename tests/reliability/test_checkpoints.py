@@ -57,17 +57,11 @@ def _vlad_state_with_payload(tmp_path):
     return localizer, state, marker
 
 
-def test_vlad_weights_with_a_code_payload_never_run(tmp_path):
+def test_vlad_weights_with_a_code_payload_never_run_and_give_a_localizer_error(tmp_path):
     """A fitted-state folder from the cache or a colleague: weights.pt must not run code."""
-    localizer, state, marker = _vlad_state_with_payload(tmp_path)
-    with pytest.raises(Exception):
-        localizer.load(state)
-    assert not marker.exists()
-
-
-def test_vlad_weights_with_a_code_payload_give_a_localizer_error(tmp_path):
     from locbench.errors import LocalizerError
 
     localizer, state, marker = _vlad_state_with_payload(tmp_path)
     with pytest.raises(LocalizerError, match=r"weights\.pt"):
         localizer.load(state)
+    assert not marker.exists()

@@ -140,12 +140,36 @@ def test_a_non_rigid_kitti_row_names_its_line(tmp_path, matrices, row, data):
         read_pose_file(path)
 
 
+TEXT_PARSERS = (read_pose_file, read_times, read_calib_tr, read_matrix_pose, read_ins, read_ground_truth)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(min_size=1, max_size=200), st.binary(max_size=200))
+def test_random_bytes_around_a_word_are_a_dataset_error_in_every_text_parser(tmp_path, before, after):
+    """Random bytes with the line "nope" after the first line: no parser may accept that file
+    (not text, not a number, a missing header, Tr or row; NCLT's header may only be line 1), and
+    each says so with a DatasetError naming the file, never another exception or a silent result."""
+    path = write(tmp_path, "f.txt", before + b"\nnope\n" + after)
+    for fn in TEXT_PARSERS:
+        with pytest.raises(DatasetError) as info:
+            fn(path)
+        assert info.value.path == path and str(path) in str(info.value)
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.binary(max_size=300))
-def test_random_bytes_never_crash_the_text_parsers(tmp_path, data):
+def test_random_bytes_are_parsed_or_a_dataset_error(tmp_path, data):
     path = write(tmp_path, "f.txt", data)
-    for fn in (read_pose_file, read_times, read_calib_tr, read_matrix_pose, read_ins, read_ground_truth):
+    for fn in TEXT_PARSERS:
         assert_dataset_error_or_ok(fn, path)
+
+
+@pytest.mark.parametrize("data", [b"\xff\xfe\x00garbage", b"\x00\x01\x02", b"nope\n"])
+def test_binary_or_wordy_files_are_a_dataset_error_in_every_text_parser(tmp_path, data):
+    path = write(tmp_path, "f.txt", data)
+    for fn in TEXT_PARSERS:
+        with pytest.raises(DatasetError, match=r"f\.txt"):
+            fn(path)
 
 
 @SETTINGS
