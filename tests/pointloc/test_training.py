@@ -35,6 +35,22 @@ def test_overfits_a_handful_of_scans_to_near_zero_error(tmp_path):
     assert r_err.max() < 4.0 and np.median(r_err) < 2.0, r_err
 
 
+@pytest.mark.slow
+def test_beats_mean_pose_on_scans_it_never_saw(tmp_path):
+    """What pointloc is for: trained on 96 scans of the room, on 16 new poses it must be far better
+    than always answering the training mean pose (measured 0.21 m / 6.8 deg against 0.89 m / 15 deg)."""
+    poses, query_poses = random_poses(96, seed=1, yaw_limit=0.6), random_poses(16, seed=2, yaw_limit=0.6)
+    config = tiny_config(epochs=40, batch_size=8, learning_rate=3e-3, lr_schedule="cosine", checkpoint_every=1000)
+    result = train(config, ScanSet(scans_from_poses(poses, count=600), poses), None, tmp_path)
+    estimates = PointLocPredictor.from_checkpoint(result.model_path).predict_many(
+        scans_from_poses(query_poses, count=600))
+    t_err, r_err = pose_errors(estimates, query_poses)
+    baseline_t, baseline_r = mean_pose_errors(poses, query_poses)
+    assert baseline_t > 0.5 and baseline_r > 10.0
+    assert t_err.mean() < 0.5 * baseline_t, (t_err.mean(), baseline_t)
+    assert r_err.mean() < 0.7 * baseline_r, (r_err.mean(), baseline_r)
+
+
 def test_checkpoint_round_trip_and_incomplete_files(tmp_path):
     payload = {"weights": torch.arange(6.0).reshape(2, 3), "epoch": 3, "config": {"a": [1, 2]}}
     path = save_checkpoint(tmp_path / "x.pt", payload)
