@@ -45,6 +45,40 @@ def test_query_every_carves_views_out_of_the_map():
         apply_split_overrides(_dataset(), query_every=1)
 
 
+def test_overrides_are_recorded_and_leave_the_original_untouched():
+    original = _dataset()
+    original.metadata["environment"] = "outdoor"
+    ds = apply_split_overrides(original, map=["a"], validation=["c"], query_every=2)
+    assert ds.metadata["split_overrides"] == {"map": ["a/map"], "validation": ["c"], "query": ["a/query"],
+                                              "query_every": 2}
+    assert ds.metadata["environment"] == "outdoor" and ds.name == "d"
+    assert original.splits == Splits(("a",), (), ("b",)) and "split_overrides" not in original.metadata
+    assert set(original.sequences) == {"a", "b", "c"} and {"a/map", "a/query", "b", "c"} <= set(ds.sequences)
+    np.testing.assert_array_equal(ds.sequences["a/query"].frame_poses[:, 0, 3], [0, 2, 4, 6, 8])
+    plain = apply_split_overrides(original, query=["c"])
+    assert plain.metadata["split_overrides"] == {"map": ["a"], "validation": [], "query": ["c"], "query_every": None}
+
+
+@pytest.mark.parametrize("role, key", [("map", "map"), ("validation", "validation"), ("query", "query")])
+def test_every_role_names_its_unknown_sequences(role, key):
+    with pytest.raises(DatasetError, match=rf"^dataset 'd': unknown {role} sequence\(s\) 'x', 'y'; "
+                                           r"valid sequences: a, b, c$"):
+        apply_split_overrides(_dataset(), **{key: ["a", "x", "y"]})
+
+
+def test_too_short_or_empty_maps_are_refused():
+    two = apply_split_overrides(_dataset(n_frames=2), query_every=2)
+    assert len(two.sequences["a/query"]) == 1 and len(two.sequences["a/map"]) == 1
+    with pytest.raises(DatasetError, match=r"^sequence 'a' has 1 frame\(s\): too few to split$"):
+        apply_split_overrides(_dataset(n_frames=1), query_every=2)
+    with pytest.raises(DatasetError, match=r"^dataset 'd': the map split would be empty$"):
+        apply_split_overrides(_dataset(), map=[])
+    with pytest.raises(DatasetError, match=r"^query_every must be at least 2 \(got 1\)$"):
+        apply_split_overrides(_dataset(), query_every=1)
+    with pytest.raises(DatasetError, match=r"^give either query sequences or query_every, not both$"):
+        apply_split_overrides(_dataset(), query=["b"], query_every=2)
+
+
 def test_range_crop_and_non_finite():
     pts = np.array([[1, 0, 0], [0, 5, 0], [np.nan, 0, 0], [0, 0, 20]], np.float32)
     assert len(DropNonFinite()(pts, None)) == 3
