@@ -55,6 +55,8 @@ def test_overrides_are_recorded_and_leave_the_original_untouched():
     assert original.splits == Splits(("a",), (), ("b",)) and "split_overrides" not in original.metadata
     assert set(original.sequences) == {"a", "b", "c"} and {"a/map", "a/query", "b", "c"} <= set(ds.sequences)
     np.testing.assert_array_equal(ds.sequences["a/query"].frame_poses[:, 0, 3], [0, 2, 4, 6, 8])
+    # the views carry their own names (results, fingerprints and the fit cache key use them)
+    assert ds.sequences["a/map"].name == "a/map" and ds.sequences["a/query"].name == "a/query"
     plain = apply_split_overrides(original, query=["c"])
     assert plain.metadata["split_overrides"] == {"map": ["a"], "validation": [], "query": ["c"], "query_every": None}
 
