@@ -166,13 +166,15 @@ def test_rpe_stays_finite_when_rounding_leaves_the_arccos_domain():
     est[:, :3, :3] = Rotation.from_quat(Rotation.from_matrix(gt[:, :3, :3]).as_quat()).as_matrix()
     rpe = relative_pose_error(est, gt, [1.0])["1m"]
     assert rpe["rotation_deg_per_m"] == pytest.approx(0.0, abs=1e-5)
-    # half turns: a trace a hair below -1 (this axis gives one)
-    axis = np.array([0.18881712, -0.19839033, 0.96176368])
+    # half turns: the second pair's relative error has (trace - 1) / 2 a hair below -1 (checked)
+    axis = np.array([0.412, 1.043, -0.129])
     half_turn = Rotation.from_rotvec(np.pi * axis / np.linalg.norm(axis)).as_matrix()
     line = np.repeat(np.eye(4)[None], 3, axis=0)
     line[:, 0, 3] = [0.0, 1.0, 2.0]
     flipped = line.copy()
     flipped[1, :3, :3] = half_turn
+    second = np.linalg.inv(np.linalg.inv(line[1]) @ line[2]) @ (np.linalg.inv(flipped[1]) @ flipped[2])
+    assert (np.trace(second[:3, :3]) - 1.0) / 2.0 < -1.0
     rpe = relative_pose_error(flipped, line, [1.0])["1m"]
     assert rpe["pairs"] == 2 and rpe["rotation_deg_per_m"] == pytest.approx(180.0)
 

@@ -18,12 +18,9 @@ from locbench.metrics import (error_stats, latency_stats, place_recognition_reca
                               rotation_errors_deg, sequence_stats, umeyama_alignment)
 from locbench_baselines.mean_pose import mean_pose
 
+from tests.oracles import NCLT_BODY_TO_VELODYNE_DEG, OXFORD_INS, OXFORD_VELODYNE_LEFT, scipy_rzryrx
+
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
-
-
-def scipy_rzryrx(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Rz(yaw) Ry(pitch) Rx(roll): scipy's intrinsic "ZYX" (yaw, pitch, roll)."""
-    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
 
 
 # ------------------------------------------------------------------------------- Euler / xyzrpy
@@ -59,14 +56,8 @@ def test_xyzrpy_puts_translation_and_rotation_where_they_belong():
     np.testing.assert_allclose(m, [[0, -1, 0, 1.5], [1, 0, 0, -2.0], [0, 0, 1, 3.25], [0, 0, 0, 1]], atol=1e-12)
 
 
-# Typed from the documentation, not imported from the loaders: Oxford Radar RobotCar SDK extrinsics
-# (x y z roll pitch yaw, m and rad), NCLT devkit body-to-velodyne (x y z m, roll pitch yaw deg).
-OXFORD_VELODYNE_LEFT = (-0.60072, -0.34077, -0.26837, -0.0053948, -0.041998, -3.1337)
-OXFORD_INS = (-1.7132, 0.1181, 1.1948, -0.0125, 0.0400, 0.0050)
-NCLT_BODY_TO_VELODYNE_DEG = (0.002, -0.004, -0.957, 0.807, 0.166, -90.703)
-
-
 def test_loader_extrinsics_are_the_documented_values():
+    """The loaders' constants against the values typed (in tests/oracles.py) from the documentation."""
     from locbench.datasets.nclt import BODY_TO_VELODYNE
     from locbench.datasets.oxford import INS_EXTRINSICS, VELODYNE_LEFT_EXTRINSICS
 

@@ -10,17 +10,9 @@ from locbench.datasets.oxford import decode_velodyne_png, load_oxford
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
 from locbench.types import rotation_to_quaternion
+from tests.oracles import NCLT_BODY_TO_VELODYNE_DEG, OXFORD_INS, OXFORD_VELODYNE_LEFT, scipy_xyzrpy
+
 from .dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
-
-
-def _scipy_xyzrpy(x, y, z, roll, pitch, yaw) -> np.ndarray:
-    """4x4 from (x, y, z, roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll), by scipy."""
-    from scipy.spatial.transform import Rotation
-
-    m = np.eye(4)
-    m[:3, :3] = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
-    m[:3, 3] = [x, y, z]
-    return m
 
 
 def _angle_deg(r: np.ndarray) -> float:
@@ -146,8 +138,8 @@ def test_oxford_default_extrinsics_and_block_layout(tmp_path):
     ds = load_oxford(tmp_path)
     # The SDK's extrinsics (x y z roll pitch yaw, R = Rz Ry Rx), typed from its documentation and
     # turned into matrices by scipy, not by the loader's own helper.
-    t_stereo_velo = _scipy_xyzrpy(-0.60072, -0.34077, -0.26837, -0.0053948, -0.041998, -3.1337)
-    t_stereo_ins = _scipy_xyzrpy(-1.7132, 0.1181, 1.1948, -0.0125, 0.0400, 0.0050)
+    t_stereo_velo = scipy_xyzrpy(*OXFORD_VELODYNE_LEFT)
+    t_stereo_ins = scipy_xyzrpy(*OXFORD_INS)
     t_ins_velo = np.linalg.inv(t_stereo_ins) @ t_stereo_velo
     t_world_ins = pose(12.0, 20.0, -100.0, np.pi / 4)
     np.testing.assert_allclose(ds.sequences[RUN].frame_poses[1], t_world_ins @ t_ins_velo, atol=1e-9)
@@ -257,7 +249,8 @@ def test_nclt_records_and_ground_truth(tmp_path):
     with_extrinsic = load_nclt(tmp_path).sequences["2012-01-22"].frame_poses[0]
     assert abs(with_extrinsic[2, 3] - (-0.957)) < 1e-6  # velodyne above the body (z down)
     # the devkit's body-to-velodyne (x y z m, roll pitch yaw deg), typed here, composed by scipy
-    t_body_velo = _scipy_xyzrpy(0.002, -0.004, -0.957, *np.radians([0.807, 0.166, -90.703]))
+    x, y, z, *rpy_deg = NCLT_BODY_TO_VELODYNE_DEG
+    t_body_velo = scipy_xyzrpy(x, y, z, *np.radians(rpy_deg))
     np.testing.assert_allclose(with_extrinsic, seq.frame_poses[0] @ t_body_velo, atol=1e-9)
 
 
