@@ -3,6 +3,7 @@
     python benchmarks/mutation_report.py                 # run mutmut on every target, then report
     python benchmarks/mutation_report.py --module metrics --max-children 2
     python benchmarks/mutation_report.py --read-only     # report the last run's results (mutants/)
+    python benchmarks/mutation_report.py --fresh         # forget mutmut's cached results first
 
 mutmut (configured in pyproject.toml, [tool.mutmut]) copies the sources into mutants/, mutates one
 function at a time and runs only the tests that cover that function (from its own coverage pass
@@ -16,7 +17,9 @@ survivor is unexplained.
 Targets: TARGETS below (module, the functions that count, the tests that kill them). To add a
 module (the compare gate in locbench/reports/compare.py, the fit-cache key in the runner), add it
 to [tool.mutmut] only_mutate, its fast test files to pytest_add_cli_args_test_selection, and an
-entry here. Not part of the default CI run: it takes minutes (see the timings it prints).
+entry here. Not part of the default CI run: it takes minutes (see the timings it prints). mutmut
+keeps its results in mutants/ and re-tests what a change of sources or tests affects; do not edit
+the tests while it runs (a later module's run would reset an earlier one's results).
 """
 
 from __future__ import annotations
@@ -238,11 +241,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--module", action="append", choices=sorted(TARGETS),
                         help="only this target (repeatable); default: all")
     parser.add_argument("--read-only", action="store_true", help="report the results in mutants/ without running")
+    parser.add_argument("--fresh", action="store_true", help="delete mutants/ (mutmut's cache) before running")
     parser.add_argument("--max-children", type=int, default=1, help="parallel mutmut workers (2 shared cores: 1)")
     parser.add_argument("--no-diffs", action="store_true",
                         help="leave the survivors' diffs out (and trust the equivalent list without checking it)")
     args = parser.parse_args(argv)
     names = args.module or list(TARGETS)
+    if args.fresh and not args.read_only:
+        shutil.rmtree(ROOT / "mutants", ignore_errors=True)
     out: dict = {"tool": "mutmut", "target_score": TARGET_SCORE, "modules": {}}
     for name in names:
         run = None if args.read_only else run_module(TARGETS[name], args.max_children)
