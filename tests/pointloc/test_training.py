@@ -38,9 +38,9 @@ def test_overfits_a_handful_of_scans_to_near_zero_error(tmp_path):
 @pytest.mark.slow
 def test_beats_mean_pose_on_scans_it_never_saw(tmp_path):
     """What pointloc is for: trained on 96 scans of the room, on 16 new poses it must be far better
-    than always answering the training mean pose (measured 0.21 m / 6.8 deg against 0.89 m / 15 deg)."""
+    than always answering the training mean pose (measured 0.27 m / 7.4 deg against 0.89 m / 15 deg)."""
     poses, query_poses = random_poses(96, seed=1, yaw_limit=0.6), random_poses(16, seed=2, yaw_limit=0.6)
-    config = tiny_config(epochs=40, batch_size=8, learning_rate=3e-3, lr_schedule="cosine", checkpoint_every=1000)
+    config = tiny_config(epochs=30, batch_size=8, learning_rate=3e-3, lr_schedule="cosine", checkpoint_every=1000)
     result = train(config, ScanSet(scans_from_poses(poses, count=600), poses), None, tmp_path)
     estimates = PointLocPredictor.from_checkpoint(result.model_path).predict_many(
         scans_from_poses(query_poses, count=600))
