@@ -18,7 +18,7 @@ from locbench.metrics import (error_stats, latency_stats, place_recognition_reca
                               rotation_errors_deg, sequence_stats, umeyama_alignment)
 from locbench_baselines.mean_pose import mean_pose
 
-from tests.oracles import NCLT_BODY_TO_VELODYNE_DEG, OXFORD_INS, OXFORD_VELODYNE_LEFT, scipy_rzryrx
+from tests.oracles import NCLT_BODY_TO_VELODYNE_DEG, OXFORD_INS, OXFORD_VELODYNE_LEFT, scipy_rzryrx, scipy_xyzrpy
 
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 
@@ -82,6 +82,48 @@ def test_nclt_body_to_velodyne_matches_scipy_and_points_the_lidar_sideways():
     np.testing.assert_allclose(m[:3, :3], expected, atol=1e-12)
     # yaw -90.7 deg: the velodyne's x axis points along the body's -y, to within 1 deg
     assert np.degrees(np.arccos(m[:3, 0] @ [0, -1, 0])) < 1.0
+
+
+# ------------------------------------------------------------------- the loaders' file conventions
+
+QUARTER_TURN_ABOUT_Z_AT_123 = np.array([[0, -1, 0, 1], [1, 0, 0, 2], [0, 0, 1, 3], [0, 0, 0, 1.0]])
+
+
+def test_pose_file_lines_typed_by_hand(tmp_path):
+    from locbench.datasets.common import read_pose_file
+
+    # TUM: t tx ty tz qx qy qz qw (x, y, z, w order: w LAST); a quarter turn about z
+    tum = tmp_path / "tum.txt"
+    tum.write_text("# timestamp tx ty tz qx qy qz qw\n1.5 1 2 3 0 0 0.7071067811865476 0.7071067811865476\n")
+    poses, stamps, fmt = read_pose_file(tum)
+    assert fmt == "tum" and stamps.tolist() == [1.5]
+    np.testing.assert_allclose(poses[0], QUARTER_TURN_ABOUT_Z_AT_123, atol=1e-12)
+    # KITTI: the 3x4 matrix row by row
+    kitti = tmp_path / "kitti.txt"
+    kitti.write_text("0 -1 0 1 1 0 0 2 0 0 1 3\n")
+    poses, stamps, fmt = read_pose_file(kitti)
+    assert fmt == "kitti" and stamps is None
+    np.testing.assert_array_equal(poses[0], QUARTER_TURN_ABOUT_Z_AT_123)
+
+
+def test_oxford_ins_and_nclt_ground_truth_rows_typed_by_hand(tmp_path):
+    from locbench.datasets.nclt import read_ground_truth
+    from locbench.datasets.oxford import read_ins
+
+    ins = tmp_path / "ins.csv"
+    ins.write_text("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
+                   "velocity_north,velocity_east,velocity_down,roll,pitch,yaw\n"
+                   "1547120000123456,INS_SOLUTION_GOOD,51.76,-1.26,110.2,5735000.5,620000.25,-110.2,30U,"
+                   "1,2,0,0.1,-0.2,1.0\n")
+    stamps, poses = read_ins(ins)
+    assert stamps[0] == pytest.approx(1547120000.123456)  # microseconds -> seconds
+    # world = (northing, easting, down); R = Rz(yaw) Ry(pitch) Rx(roll)
+    np.testing.assert_allclose(poses[0], scipy_xyzrpy(5735000.5, 620000.25, -110.2, 0.1, -0.2, 1.0), atol=1e-9)
+    gt = tmp_path / "groundtruth_2012-01-22.csv"
+    gt.write_text("1326030975726043,-0.5,1.25,0.3,0.02,-0.01,2.5\n")
+    stamps, poses = read_ground_truth(gt)
+    assert stamps[0] == pytest.approx(1326030975.726043)
+    np.testing.assert_allclose(poses[0], scipy_xyzrpy(-0.5, 1.25, 0.3, 0.02, -0.01, 2.5), atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- error statistics
