@@ -10,6 +10,8 @@ from locbench.datasets.oxford import decode_velodyne_png, load_oxford
 from locbench.datasets.vreloc import load_vreloc
 from locbench.errors import DatasetError
 from locbench.geometry import rotation_to_quaternion
+from tests.oracles import NCLT_BODY_TO_VELODYNE_DEG, OXFORD_INS, OXFORD_VELODYNE_LEFT, scipy_xyzrpy
+
 from .dataset_writers import encode_velodyne_png, kitti_lines, pose, random_scan, rot_z
 
 
@@ -134,10 +136,11 @@ def test_oxford_interpolates_ins_and_applies_extrinsics(tmp_path):
 def test_oxford_default_extrinsics_and_block_layout(tmp_path):
     _write_oxford(tmp_path)
     ds = load_oxford(tmp_path)
-    from locbench.geometry import xyzrpy_to_matrix
-    from locbench.datasets.oxford import INS_EXTRINSICS, VELODYNE_LEFT_EXTRINSICS
-
-    t_ins_velo = np.linalg.inv(xyzrpy_to_matrix(INS_EXTRINSICS)) @ xyzrpy_to_matrix(VELODYNE_LEFT_EXTRINSICS)
+    # The SDK's extrinsics (x y z roll pitch yaw, R = Rz Ry Rx), typed from its documentation and
+    # turned into matrices by scipy, not by the loader's own helper.
+    t_stereo_velo = scipy_xyzrpy(*OXFORD_VELODYNE_LEFT)
+    t_stereo_ins = scipy_xyzrpy(*OXFORD_INS)
+    t_ins_velo = np.linalg.inv(t_stereo_ins) @ t_stereo_velo
     t_world_ins = pose(12.0, 20.0, -100.0, np.pi / 4)
     np.testing.assert_allclose(ds.sequences[RUN].frame_poses[1], t_world_ins @ t_ins_velo, atol=1e-9)
     raw = np.fromfile(tmp_path / RUN / "velodyne_left" / "1000000.bin", "<f4").reshape(4, -1)
@@ -245,6 +248,10 @@ def test_nclt_records_and_ground_truth(tmp_path):
                                rotation_to_quaternion(rot_z(0.1)), atol=1e-9)
     with_extrinsic = load_nclt(tmp_path).sequences["2012-01-22"].frame_poses[0]
     assert abs(with_extrinsic[2, 3] - (-0.957)) < 1e-6  # velodyne above the body (z down)
+    # the devkit's body-to-velodyne (x y z m, roll pitch yaw deg), typed here, composed by scipy
+    x, y, z, *rpy_deg = NCLT_BODY_TO_VELODYNE_DEG
+    t_body_velo = scipy_xyzrpy(x, y, z, *np.radians(rpy_deg))
+    np.testing.assert_allclose(with_extrinsic, seq.frame_poses[0] @ t_body_velo, atol=1e-9)
 
 
 def test_nclt_truncated_scan(tmp_path):
