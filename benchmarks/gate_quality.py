@@ -129,7 +129,7 @@ def spawn_run(out: Path, variant: str, frames: int) -> float:
 
 def judge(baseline: Path, current: Path, rules=None) -> tuple[bool, list[str]]:
     from locbench.reports.compare import compare_runs
-    from locbench.reports.runfolder import load_run
+    from locbench.results import load_run
 
     comparison = compare_runs(load_run(baseline), load_run(current), rules)
     return comparison.passed, [f"{c.method}: {c.metric}" for c in comparison.regressions]
@@ -164,7 +164,7 @@ def interleaved_rates(folders: list[Path], rules) -> dict:
     import numpy as np
 
     from locbench.reports.compare import REGRESSION, latency_check
-    from locbench.reports.runfolder import load_run, read_frames
+    from locbench.results import load_run, read_frames
 
     def cpu(frames: dict, variant: str) -> np.ndarray:
         return np.array([float(v) if v not in ("", None) else np.nan for v in frames[f"cpu_ms@{variant}"]])
@@ -191,7 +191,7 @@ def latency_spread(folders: list[Path]) -> dict:
     import numpy as np
 
     from locbench.reports.compare import load_method_frames
-    from locbench.reports.runfolder import load_run
+    from locbench.results import load_run
 
     out: dict = {}
     for folder in folders:

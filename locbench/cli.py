@@ -207,7 +207,7 @@ def _print_tables(run_dir, console) -> None:
 @app.command()
 def show(run_dir: Path = typer.Argument(..., help="A run folder.")) -> None:
     """Print the tables of a finished run."""
-    from locbench.reports.runfolder import load_run
+    from locbench.results import load_run
 
     run = load_run(run_dir)  # the guarded reader: a clear error for a folder that is not a run
     _print_tables(run, _console())

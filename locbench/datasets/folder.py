@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from locbench.datasets.common import inside_root, read_bin_rows, read_pose_file, read_times, resolve_root
+from locbench.datasets.common import inside_root, read_bin_rows, read_times, resolve_root
+from locbench.posefiles import read_pose_file
 from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits
@@ -236,7 +237,8 @@ def write_folder_dataset(dataset: Dataset, root: Path, *, progress: bool = False
     """Write every sequence of `dataset` into the folder layout under `root` (which must not exist or
     be empty): scans via `write_scan_file`, poses.txt (KITTI 3x4), times.txt, dataset.json with the
     splits and metadata. Frames are read (decoded) once each. Returns {sequence: frames written}."""
-    from locbench.datasets.common import write_kitti_poses, write_times
+    from locbench.datasets.common import write_times
+    from locbench.posefiles import write_kitti_poses
     from locbench.progress import progress_bar
 
     root = Path(root)

@@ -15,8 +15,9 @@ from typing import Sequence as Seq
 
 import numpy as np
 
-from locbench.datasets.common import (check_pose_matrix, inside_root, read_bin_rows, read_pose_file,
-                                      read_times, resolve_root, _content_lines, _numbers)
+from locbench.datasets.common import (_content_lines, _numbers, check_pose_matrix, inside_root, read_bin_rows,
+                                      read_times, resolve_root)
+from locbench.posefiles import read_pose_file
 from locbench.environments import retrieval_radii
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits

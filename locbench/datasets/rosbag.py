@@ -33,8 +33,8 @@ import numpy as np
 from pydantic import Field
 
 from locbench.config import StrictModel, build_config
-from locbench.datasets.common import (interpolate_poses, read_pose_file, read_times, retrieval_radii,
-                                      xyzrpy_to_matrix)
+from locbench.datasets.common import interpolate_poses, read_times, retrieval_radii, xyzrpy_to_matrix
+from locbench.posefiles import read_pose_file
 from locbench.datasets.pointcloud2 import decode_point_cloud2
 from locbench.errors import DatasetError
 from locbench.types import Dataset, Sequence, Splits, pose_problem, quaternion_to_rotation

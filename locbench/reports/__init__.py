@@ -4,7 +4,7 @@ Reports read only run-folder files (results.json, per-frame CSVs, pose files); m
 imported only inside `locbench.reports.plots` functions.
 """
 
-from locbench.reports.runfolder import RunResults, load_run
+from locbench.results import RunResults, load_run
 from locbench.reports.writer import write_reports
 
 __all__ = ["RunResults", "load_run", "write_reports"]

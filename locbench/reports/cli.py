@@ -64,7 +64,7 @@ def compare_command(
 ) -> None:
     """Gate CURRENT against BASELINE: exit 0 pass, 1 regression, 2 bad input or runs not comparable."""
     from locbench.reports.compare import GateRules, compare_runs, parse_limit, parse_points
-    from locbench.reports.runfolder import load_run
+    from locbench.results import load_run
 
     rules = GateRules(
         max_error_increase=parse_limit(max_error_increase, option="--max-error-increase"),

@@ -8,7 +8,7 @@ query frames a method localized. A missing fingerprint is a warning. Method conf
 (what a pull request may change on purpose) are stated in the verdict.
 
 Then, per method present and successful in both runs, on the frames both localized (paired by
-sequence and frame; with several seeds, by seed too), read through `locbench.reports.runfolder`:
+sequence and frame; with several seeds, by seed too), read through `locbench.results`:
 - translation and rotation error, mean, median and p95 (over frames both runs localized): the
   difference CURRENT - BASELINE with a paired bootstrap 95 % interval and a Wilcoxon signed-rank p.
   A regression when the interval lies above zero AND the growth exceeds the relative limit
@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from locbench.errors import ResultsError
-from locbench.reports.runfolder import MethodResult, RunResults, read_frames, stat
+from locbench.results import MethodResult, RunResults, read_frames, stat
 
 PASS, REGRESSION, IMPROVED, INFO = "pass", "regression", "improved", "info"
 VERDICT_MARKS = {PASS: "✅ pass", REGRESSION: "❌ regression", IMPROVED: "🟢 improved", INFO: "ℹ️ info"}

@@ -6,7 +6,7 @@ import base64
 import html
 from pathlib import Path
 
-from locbench.reports.runfolder import RunResults
+from locbench.results import RunResults
 from locbench.reports.tables import Table, run_tables
 
 STYLE = """

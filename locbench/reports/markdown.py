@@ -6,7 +6,7 @@ import html
 import re
 from pathlib import Path
 
-from locbench.reports.runfolder import RunResults
+from locbench.results import RunResults
 from locbench.reports.tables import escape_markdown, run_tables, table_to_markdown
 
 GITHUB_COMMENT_LIMIT = 65536  # characters GitHub accepts in one comment body

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from locbench.reports.runfolder import RunResults, file_stem, read_frames, read_kitti_poses, stat
+from locbench.posefiles import read_kitti_poses
+from locbench.results import RunResults, read_frames, safe_name, stat
 
 MAX_POINTS_PER_LINE = 5000  # thin long trajectories so the PNGs stay small
 
@@ -98,7 +99,7 @@ def plot_trajectories(run: RunResults, out_dir: str | Path) -> dict[str, Path]:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-        written[f"trajectory_{file_stem(sequence)}"] = _save(fig, out / f"trajectory_{file_stem(sequence)}.png")
+        written[f"trajectory_{safe_name(sequence)}"] = _save(fig, out / f"trajectory_{safe_name(sequence)}.png")
     return written
 
 
@@ -147,7 +148,7 @@ def plot_error_along_route(run: RunResults, out_dir: str | Path) -> dict[str, Pa
         axes[0][0].set_ylabel("y (m)")
         fig.colorbar(scatter, ax=list(axes[0]), label="translation error (m)", shrink=0.9)
         fig.suptitle(f"{sequence}: error along the route")
-        name = f"error_route_{file_stem(sequence)}"
+        name = f"error_route_{safe_name(sequence)}"
         written[name] = _save(fig, out / f"{name}.png", tight=False)
     return written
 
@@ -176,7 +177,7 @@ def plot_error_over_frames(run: RunResults, out_dir: str | Path) -> dict[str, Pa
         ax.set_title(f"{sequence}: error against frame (x = failed)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-        name = f"error_frames_{file_stem(sequence)}"
+        name = f"error_frames_{safe_name(sequence)}"
         written[name] = _save(fig, out / f"{name}.png")
     return written
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from locbench.reports.runfolder import MethodResult, RunResults, stat
+from locbench.results import MethodResult, RunResults, stat
 
 RECALL_THRESHOLDS = ("0.25m_2deg", "0.5m_5deg", "1m_10deg", "5m_10deg")
 GROUPS = ((False, "Single-shot methods"), (True, "Sequential methods"))
@@ -444,7 +444,7 @@ def print_tables(run_or_dir: RunResults | str, console=None) -> None:
     from rich.console import Console
     from rich.markup import escape
 
-    from locbench.reports.runfolder import load_run
+    from locbench.results import load_run
 
     run = run_or_dir if isinstance(run_or_dir, RunResults) else load_run(run_or_dir)
     console = console or Console()

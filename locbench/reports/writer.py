@@ -9,7 +9,7 @@ from pathlib import Path
 from locbench.errors import ResultsError
 from locbench.reports.html import render_html
 from locbench.reports.markdown import render_markdown
-from locbench.reports.runfolder import RunResults, load_run
+from locbench.results import RunResults, load_run
 from locbench.reports.tables import accuracy_data, method_data
 
 REPORT_JSON_VERSION = 1

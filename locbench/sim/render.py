@@ -8,7 +8,8 @@ from typing import Callable
 
 import numpy as np
 
-from locbench.datasets.common import write_kitti_poses, write_times
+from locbench.datasets.common import write_times
+from locbench.posefiles import write_kitti_poses
 from locbench.datasets.folder import write_scan_file
 from locbench.geometry import xyzrpy_to_matrix
 from locbench.sim.lidar import LidarModel, MeshScene, ScanEffects, dynamic_ray_mask, simulate_scan, simulate_sweep

@@ -90,7 +90,7 @@ QUARTER_TURN_ABOUT_Z_AT_123 = np.array([[0, -1, 0, 1], [1, 0, 0, 2], [0, 0, 1, 3
 
 
 def test_pose_file_lines_typed_by_hand(tmp_path):
-    from locbench.datasets.common import read_pose_file
+    from locbench.posefiles import read_pose_file
 
     # TUM: t tx ty tz qx qy qz qw (x, y, z, w order: w LAST); a quarter turn about z
     tum = tmp_path / "tum.txt"

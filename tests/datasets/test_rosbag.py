@@ -99,7 +99,8 @@ def test_time_windows_and_dropped_scans(tmp_path):
 
 
 def test_kitti_poses_file_with_times(tmp_path):
-    from locbench.datasets.common import write_kitti_poses, write_times
+    from locbench.datasets.common import write_times
+    from locbench.posefiles import write_kitti_poses
 
     source = make_sequence()
     path = write_rosbag(tmp_path / "k.bag", source, storage="ros1", poses="none")

@@ -10,14 +10,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from locbench.datasets.common import (
-    read_bin_blocks,
-    read_bin_rows,
-    read_pose_file,
-    read_times,
-    write_kitti_poses,
-    write_times,
-)
+from locbench.datasets.common import read_bin_blocks, read_bin_rows, read_times, write_times
+from locbench.posefiles import read_pose_file, write_kitti_poses
 from locbench.datasets.folder import read_scan_file
 from locbench.datasets.kitti import read_calib_tr
 from locbench.datasets.nclt import RECORD, read_ground_truth, read_nclt_scan

@@ -63,7 +63,7 @@ def test_malformed_results_json_is_exit_2_without_traceback(runs, capsys, conten
 
 
 def test_oversized_results_json_is_exit_2(runs, capsys, monkeypatch):
-    import locbench.reports.runfolder as runfolder
+    import locbench.results as runfolder
 
     monkeypatch.setattr(runfolder, "MAX_JSON_BYTES", 1000)
     assert main(["compare", str(runs[0]), str(runs[1])]) == 2
