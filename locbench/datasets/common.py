@@ -12,7 +12,6 @@ from typing import Iterable
 import numpy as np
 
 from locbench.errors import DatasetError
-from locbench.geometry import quaternion_to_rotation
 # kept for plugins written against 0.1 (the implementations live in locbench.environments, .geometry):
 from locbench.environments import OUTDOOR_RADII as OUTDOOR_RADII
 from locbench.environments import retrieval_radii as retrieval_radii

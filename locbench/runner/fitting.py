@@ -79,9 +79,13 @@ def _fit_into(folder: Path, spec: LocalizerSpec, config: StrictModel, dataset: D
     """Fit a fresh localizer and save it into folder/state (work files in folder/work)."""
     (folder / "work").mkdir(parents=True)
     (folder / "state").mkdir()
+    from locbench.progress import stderr_is_terminal
+
     localizer = registry.create(spec, config)
+    # A plugin's own progress bar (tqdm in a training loop) writes endless lines into a CI log:
+    # it is on only on a terminal; the runner reports the fit's start and end either way.
     context = build_fit_context(dataset, folder / "work", seed=seed, device=device, threads=threads,
-                                progress=progress)
+                                progress=progress and stderr_is_terminal())
     seed_everything(seed)
     start = time.perf_counter()
     with Deadline(fit_timeout_s, "fit()", "fit_timeout_s"):
