@@ -8,6 +8,7 @@ reports all use these functions.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 

@@ -9,13 +9,11 @@ exit code 2. The gate's verdict leaves through `typer.Exit(0 | 1)`.
 
 from __future__ import annotations
 
-from datetime import datetime
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from locbench.errors import ConfigError
 
 
 def report_command(

@@ -14,7 +14,7 @@ The town layout depends only on the seed; the size changes how much of it is dri
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from pydantic import Field

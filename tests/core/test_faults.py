@@ -1,11 +1,11 @@
 """Faults: a frame that hangs, a localizer that crashes the process, a method killed mid-run."""
 
-import sys
 import textwrap
 
 import pytest
 
 from locbench.plugins import load_plugins
+from tests.entry_points import install_plugin
 from locbench.runner import RunConfig, run_benchmark
 
 PLUGIN = textwrap.dedent('''
@@ -61,15 +61,7 @@ PLUGIN = textwrap.dedent('''
 @pytest.fixture
 def fault_plugin(tmp_path, monkeypatch):
     """An entry-point plugin on sys.path, so a spawned child process finds it too."""
-    (tmp_path / "locbench_fault_plugin.py").write_text(PLUGIN)
-    info = tmp_path / "locbench_fault_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: locbench-fault-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[locbench]\nfaults = locbench_fault_plugin\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
-    monkeypatch.delitem(sys.modules, "locbench_fault_plugin", raising=False)
-    monkeypatch.delenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", raising=False)
+    install_plugin(tmp_path, monkeypatch, "locbench_fault_plugin", PLUGIN, "faults")
     return load_plugins().registry
 
 

@@ -5,7 +5,6 @@ import json
 import multiprocessing
 import os
 import stat
-import sys
 import textwrap
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from locbench.registry import Dependency, Registry
 from locbench.runner import FitCache, RunConfig, fit_method, run_benchmark
 from locbench.testing import LocalizerContract, ground_truth_leaks, tiny_dataset
 from locbench.types import Pose
+from tests.entry_points import install_plugin
 
 PLUGIN = textwrap.dedent('''
     import os, sys, time
@@ -78,15 +78,7 @@ PLUGIN = textwrap.dedent('''
 @pytest.fixture
 def trick_registry(tmp_path, monkeypatch):
     """An entry-point plugin on sys.path, so a spawned (isolated) child finds it too."""
-    (tmp_path / "locbench_trick_plugin.py").write_text(PLUGIN)
-    info = tmp_path / "locbench_trick_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: locbench-trick-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[locbench]\ntricks = locbench_trick_plugin\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
-    monkeypatch.delitem(sys.modules, "locbench_trick_plugin", raising=False)
-    monkeypatch.delenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", raising=False)
+    install_plugin(tmp_path, monkeypatch, "locbench_trick_plugin", PLUGIN, "tricks")
     return load_plugins()
 
 
@@ -265,22 +257,10 @@ def test_replacing_the_scans_refits(tmp_path):
     assert list((tmp_path / "cache" / "content-hashes").glob("*.json"))
 
 
-class SlowFit(Localizer):
+class SlowFit(Snoop):
     def fit(self, map_sequences, context):
         time.sleep(1.0)
         self.pose = map_sequences[0].frame_poses[0]
-
-    def localize(self, cloud):
-        return Pose(self.pose)
-
-    def storage_bytes(self):
-        return 128
-
-    def save(self, directory):
-        np.save(Path(directory) / "pose.npy", self.pose)
-
-    def load(self, directory):
-        self.pose = np.load(Path(directory) / "pose.npy")
 
 
 def _race_fit(cache_dir: str, queue) -> None:
@@ -442,19 +422,13 @@ def test_a_bad_dataset_path_leaves_no_run_folder(tmp_path, monkeypatch):
 
 
 def test_a_broken_third_party_plugin_is_listed_not_fatal(tmp_path, monkeypatch, capsys):
-    (tmp_path / "locbench_broken_plugin.py").write_text(textwrap.dedent('''
+    install_plugin(tmp_path, monkeypatch, "locbench_broken_plugin", textwrap.dedent('''
         from locbench import hookimpl
 
         @hookimpl
         def locbench_register_localizer(registry):   # misspelt hook
             pass
-    '''))
-    info = tmp_path / "locbench_broken_plugin-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: locbench-broken-plugin\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[locbench]\nbroken = locbench_broken_plugin\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delenv("LOCBENCH_DISABLE_PLUGIN_AUTOLOAD", raising=False)
+    '''), "broken")
     loaded = load_plugins()
     assert [b.name for b in loaded.broken] == ["broken"]
     assert "did you mean 'locbench_register_localizers'" in loaded.broken[0].message
