@@ -47,14 +47,14 @@ TARGETS: dict[str, dict] = {
     },
     "types.se3": {
         "file": "locbench/types.py",
-        "functions": ["x__as_matrix", "x_rotation_problem", "x_pose_problem", "x_quaternion_to_rotation",
-                      "x_rotation_to_quaternion", "x_quaternion_log", "x_quaternion_exp", "xǁPoseǁ*"],
-        "what": "SE(3) / quaternion helpers and Pose",
+        "functions": ["x__as_matrix", "x_rotation_problem", "x_pose_problem", "xǁPoseǁ*"],
+        "what": "SE(3) validity checks and Pose",
     },
-    "datasets.common.euler": {
-        "file": "locbench/datasets/common.py",
-        "functions": ["x_euler_to_rotation", "x_xyzrpy_to_matrix"],
-        "what": "Euler / xyzrpy (Oxford INS and extrinsics, NCLT ground truth and extrinsics)",
+    "geometry": {
+        "file": "locbench/geometry.py",
+        "functions": ["x_quaternion_to_rotation", "x_rotation_to_quaternion", "x_quaternion_log",
+                      "x_quaternion_exp", "x_euler_to_rotation", "x_xyzrpy_to_matrix"],
+        "what": "quaternion helpers, Euler / xyzrpy (Oxford INS and extrinsics, NCLT ground truth and extrinsics)",
     },
     "datasets.splits": {
         "file": "locbench/datasets/splits.py",
@@ -112,7 +112,8 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
     "locbench.metrics.x_sequence_stats__mutmut_15": (
         "np.full(k, None)", "as for t_err: None becomes NaN in the float64 conversions downstream"),
     # types.py
-    **{f"locbench.types.x_{name}": (snippet, _DTYPE) for name, snippet in [
+    **{f"locbench.{'geometry' if name.startswith(('quaternion', 'rotation_to')) else 'types'}.x_{name}":
+       (snippet, _DTYPE) for name, snippet in [
         ("rotation_problem__mutmut_3", "dtype=None"), ("rotation_problem__mutmut_5", "(rotation, )"),
         ("pose_problem__mutmut_3", "dtype=None"), ("pose_problem__mutmut_5", "(matrix, )"),
         ("quaternion_to_rotation__mutmut_3", "dtype=None"), ("quaternion_to_rotation__mutmut_5", "(q_wxyz, )"),
@@ -124,9 +125,9 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
         "dtype=None", "the translation is written into a float64 matrix either way"),
     "locbench.types.xǁPoseǁfrom_rotation_translation__mutmut_14": (
         "(translation, )", "the translation is written into a float64 matrix either way"),
-    **{f"locbench.types.x_rotation_to_quaternion__mutmut_{n}": (", 1.0)) * 2", _SHEPPERD)
+    **{f"locbench.geometry.x_rotation_to_quaternion__mutmut_{n}": (", 1.0)) * 2", _SHEPPERD)
        for n in (29, 71, 113, 153)},
-    "locbench.types.x_rotation_to_quaternion__mutmut_184": (
+    "locbench.geometry.x_rotation_to_quaternion__mutmut_184": (
         "q[0] > 0", "differs only at w == 0 (a half turn), where q and -q are both on the w >= 0 hemisphere"),
     "locbench.types.x_rotation_problem__mutmut_31": (
         "range(4) for j in range(i, 3)", "for i = 3 the inner range(3, 3) is empty: the same pairs"),
@@ -134,20 +135,20 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
         "for j in range(3))", "R^T R - I is symmetric: the lower triangle repeats the upper one"),
     "locbench.types.x_rotation_problem__mutmut_53": (
         "<= 0", "det R == 0 cannot pass the orthonormality check just above"),
-    "locbench.types.x_quaternion_log__mutmut_10": (
+    "locbench.geometry.x_quaternion_log__mutmut_10": (
         "q[0] <= 0", "differs only at w == 0, where q and -q are both on the w >= 0 hemisphere (the same "
                      "half turn; the log flips sign, as the convention allows)"),
-    "locbench.types.x_quaternion_log__mutmut_18": (
+    "locbench.geometry.x_quaternion_log__mutmut_18": (
         "v_norm <= 1e-12", "at |v| == 1e-12 exactly the log is 0 instead of a 1e-12-long vector"),
-    **{f"locbench.types.x_quaternion_log__mutmut_{n}": (snippet, "w is in [0, 1] after normalising and the "
+    **{f"locbench.geometry.x_quaternion_log__mutmut_{n}": (snippet, "w is in [0, 1] after normalising and the "
                                                        "flip to w >= 0: the lower clip never acts")
        for n, snippet in ((26, "None, 1.0"), (33, "-2.0, 1.0"))},
-    **{f"locbench.types.x_quaternion_log__mutmut_{n}": (snippet, "rounding guard: a normalised w never "
+    **{f"locbench.geometry.x_quaternion_log__mutmut_{n}": (snippet, "rounding guard: a normalised w never "
                                                        "exceeded 1 in 200,000 near-identity trials")
        for n, snippet in ((27, "-1.0, None"), (34, "-1.0, 2.0"))},
-    "locbench.types.x_quaternion_exp__mutmut_15": (
+    "locbench.geometry.x_quaternion_exp__mutmut_15": (
         "angle <= 1e-12", "at |u| == 1e-12 exactly the answer is [1, 0, 0, 0] instead of one 1e-24 away"),
-    "locbench.types.x_quaternion_exp__mutmut_31": (
+    "locbench.geometry.x_quaternion_exp__mutmut_31": (
         "q[0] > 0", "cos(|u|) is never exactly 0 in floating point (cos(pi/2) = 6e-17)"),
 }
 
