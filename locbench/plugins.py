@@ -32,6 +32,7 @@ BUILTIN_PLUGINS: tuple[tuple[str, str], ...] = (
     ("retrieval", "locbench_retrieval.plugin"),
     ("icp", "locbench_icp.plugin"),
     ("kiss", "locbench_kiss.plugin"),
+    ("scr", "locbench_scr.plugin"),
 )
 
 HOOKS = ("locbench_register_localizers", "locbench_register_datasets")
