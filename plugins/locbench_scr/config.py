@@ -16,7 +16,7 @@ from locbench.config import StrictModel
 # environment -> values of the 'auto' fields
 ENVIRONMENT_DEFAULTS: dict[str, dict[str, object]] = {
     "outdoor": {"cell_m": 1.0, "height_range_m": (-2.6, 5.4), "yaw_augmentation_deg": 10.0,
-                "shift_augmentation_m": 1.0, "inlier_threshold_m": 1.5},
+                "shift_augmentation_m": 3.0, "inlier_threshold_m": 3.0},
     "indoor": {"cell_m": 0.08, "height_range_m": (-0.8, 2.4), "yaw_augmentation_deg": 180.0,
                "shift_augmentation_m": 0.3, "inlier_threshold_m": 0.15},
 }
@@ -43,6 +43,8 @@ class ScrConfig(StrictModel):
     points_per_scan: int = Field(20000, ge=16, description="random pool kept per training scan")
     yaw_augmentation_deg: float | Literal["auto"] = "auto"
     shift_augmentation_m: float | Literal["auto"] = "auto"
+    keep_points_min: float = Field(0.5, gt=0, le=1, description="each training sample keeps a "
+                                   "random share in [keep_points_min, 1] of its points")
     max_validation_scans: int = Field(96, ge=1, description="evenly spaced validation scans per epoch")
     checkpoint_every: int = Field(1, ge=1)
     # -- pose solver

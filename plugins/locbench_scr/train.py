@@ -76,9 +76,11 @@ def build_network(config: ScrConfig) -> SceneCoordinateNet:
 
 
 def augment(points: np.ndarray, pose: np.ndarray, yaw_deg: float, shift_m: float,
-            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Turn points [N, 3] (sensor frame) by a yaw in +-yaw_deg and shift them by up to +-shift_m
-    in x and y: returns (A p, T_world_sensor @ A^-1), the same world points seen from a new pose."""
+            keep_min: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Keep a random share in [keep_min, 1] of points [N, 3] (sensor frame), turn them by a yaw in
+    +-yaw_deg and shift them by up to +-shift_m in x and y: returns (A p, T_world_sensor @ A^-1),
+    the same world points seen from a new pose."""
+    points = points[rng.random(len(points)) < rng.uniform(keep_min, 1.0)]
     a = np.eye(4)
     a[:3, :3] = yaw_matrix(np.radians(rng.uniform(-yaw_deg, yaw_deg)))
     a[:2, 3] = rng.uniform(-shift_m, shift_m, size=2)
@@ -99,7 +101,7 @@ def training_batch(scans: list[np.ndarray], poses: np.ndarray, indices: np.ndarr
         points, pose = scans[i], poses[i]
         if rng is not None:
             points, pose = augment(points, pose, float(config.yaw_augmentation_deg),
-                                   float(config.shift_augmentation_m), rng)
+                                   float(config.shift_augmentation_m), config.keep_points_min, rng)
         proj = project(points, grid)
         features[b], offsets[b] = proj.features, proj.cell_offsets
         world = proj.cell_points @ pose[:3, :3].T + pose[:3, 3]
@@ -183,8 +185,9 @@ class TrainResult:
 
 
 def _comparable(config: ScrConfig) -> dict:
-    """Config fields that must match for a checkpoint to be resumed (not the runtime ones)."""
-    return config.model_dump(mode="json", exclude={"progress", "threads", "device"})
+    """Config fields that must match for a checkpoint to be resumed (not the runtime ones: a
+    resumed fit may get another time budget, device or thread count)."""
+    return config.model_dump(mode="json", exclude={"progress", "threads", "device", "max_train_seconds"})
 
 
 def validate(predictor: ScrPredictor, scans: list[np.ndarray], poses: np.ndarray) -> dict:

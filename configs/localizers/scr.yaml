@@ -1,0 +1,40 @@
+# LiDAR scene-coordinate regression (method `scr`), CPU-sized default. Mirrors
+# locbench_scr.config.ScrConfig. 'auto' fields resolve from the dataset's environment
+# (locbench_scr.config.ENVIRONMENT_DEFAULTS): outdoor 1 m cells (+-64 m), 8 height slices over
+# -2.6..5.4 m in the sensor frame, yaw augmentation +-10 deg, shift +-1 m, inlier threshold 1.5 m;
+# indoor 0.08 m cells (+-5.1 m), slices over -0.8..2.4 m, yaw +-180 deg, shift +-0.3 m, 0.15 m.
+# - Projection: 128 x 128 BEV cells, 8 occupancy planes + mean height + 2 coordinate planes.
+# - Network: residual 2D CNN (strides 2/4/8/16, dilated context, decoder to 1/4): one world xyz
+#   and one reliability (log sigma) per 4 x 4-cell output cell (32 x 32 correspondences at most).
+# - Loss: coordinate distance on every occupied cell + d / sigma + log sigma for the reliability.
+# - Pose: RANSAC over 256 3-point hypotheses sampled by reliability, soft weighted inlier score,
+#   weighted Kabsch refit on the inliers (2 rounds).
+# - Training: AdamW, one-cycle lr 2e-3, batch 16, 40 epochs, capped at max_train_seconds; model
+#   selection on the validation split (mean translation error outdoors, median indoors).
+grid_cells: 128
+cell_m: auto
+height_slices: 8
+height_range_m: auto
+widths: [32, 64, 128, 192]
+head_width: 96
+reliability: true
+epochs: 40
+batch_size: 16
+learning_rate: 0.002
+weight_decay: 0.0001
+max_train_seconds: 420.0
+points_per_scan: 20000
+yaw_augmentation_deg: auto
+shift_augmentation_m: auto
+keep_points_min: 0.5
+max_validation_scans: 96
+checkpoint_every: 1
+ransac_hypotheses: 256
+inlier_threshold_m: auto
+refinement_steps: 2
+min_correspondences: 6
+environment: auto
+seed: 0
+device: auto
+threads: null
+progress: true

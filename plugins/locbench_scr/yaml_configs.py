@@ -1,0 +1,52 @@
+"""Write the YAML mirrors of the scr config defaults (configs/localizers/scr*.yaml).
+
+    python plugins/locbench_scr/yaml_configs.py [REPO_ROOT]
+
+Generated from the config models, so file and code cannot drift (tests/scr/test_scr.py checks
+they agree). The comments live in HEADERS.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import yaml
+
+HEADERS: dict[str, str] = {
+    "scr": """\
+# LiDAR scene-coordinate regression (method `scr`), CPU-sized default. Mirrors
+# locbench_scr.config.ScrConfig. 'auto' fields resolve from the dataset's environment
+# (locbench_scr.config.ENVIRONMENT_DEFAULTS): outdoor 1 m cells (+-64 m), 8 height slices over
+# -2.6..5.4 m in the sensor frame, yaw augmentation +-10 deg, shift +-1 m, inlier threshold 1.5 m;
+# indoor 0.08 m cells (+-5.1 m), slices over -0.8..2.4 m, yaw +-180 deg, shift +-0.3 m, 0.15 m.
+# - Projection: 128 x 128 BEV cells, 8 occupancy planes + mean height + 2 coordinate planes.
+# - Network: residual 2D CNN (strides 2/4/8/16, dilated context, decoder to 1/4): one world xyz
+#   and one reliability (log sigma) per 4 x 4-cell output cell (32 x 32 correspondences at most).
+# - Loss: coordinate distance on every occupied cell + d / sigma + log sigma for the reliability.
+# - Pose: RANSAC over 256 3-point hypotheses sampled by reliability, soft weighted inlier score,
+#   weighted Kabsch refit on the inliers (2 rounds).
+# - Training: AdamW, one-cycle lr 2e-3, batch 16, 40 epochs, capped at max_train_seconds; model
+#   selection on the validation split (mean translation error outdoors, median indoors).
+""",
+    "scr-uniform": ("# scr ablation: no reliability output (loss on coordinates only) and RANSAC "
+                    "weighing every\n# correspondence alike; otherwise the `scr` defaults.\n"),
+}
+
+
+def render(header: str, values: dict) -> str:
+    return header + yaml.safe_dump(values, sort_keys=False, default_flow_style=None)
+
+
+def main(root: str = ".") -> None:
+    root_path = Path(root)
+    sys.path.insert(0, str(root_path / "plugins"))
+    from locbench_scr.config import METHODS  # noqa: PLC0415
+
+    for name, (model, _) in METHODS.items():
+        path = root_path / "configs" / "localizers" / f"{name}.yaml"
+        path.write_text(render(HEADERS[name], model().model_dump(mode="json")))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
