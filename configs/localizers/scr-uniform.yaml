@@ -7,11 +7,11 @@ height_range_m: auto
 widths: [32, 64, 128, 192]
 head_width: 96
 reliability: false
-epochs: 40
+epochs: 30
 batch_size: 16
 learning_rate: 0.002
 weight_decay: 0.0001
-max_train_seconds: 420.0
+max_train_seconds: 480.0
 points_per_scan: 20000
 yaw_augmentation_deg: auto
 shift_augmentation_m: auto

@@ -9,7 +9,7 @@
 # - Loss: coordinate distance on every occupied cell + d / sigma + log sigma for the reliability.
 # - Pose: RANSAC over 256 3-point hypotheses sampled by reliability, soft weighted inlier score,
 #   weighted Kabsch refit on the inliers (2 rounds).
-# - Training: AdamW, one-cycle lr 2e-3, batch 16, 40 epochs, capped at max_train_seconds; model
+# - Training: AdamW, one-cycle lr 2e-3, batch 16, 30 epochs, capped at max_train_seconds; model
 #   selection on the validation split (mean translation error outdoors, median indoors).
 grid_cells: 128
 cell_m: auto
@@ -18,11 +18,11 @@ height_range_m: auto
 widths: [32, 64, 128, 192]
 head_width: 96
 reliability: true
-epochs: 40
+epochs: 30
 batch_size: 16
 learning_rate: 0.002
 weight_decay: 0.0001
-max_train_seconds: 420.0
+max_train_seconds: 480.0
 points_per_scan: 20000
 yaw_augmentation_deg: auto
 shift_augmentation_m: auto

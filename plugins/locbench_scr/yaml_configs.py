@@ -2,7 +2,7 @@
 
     python plugins/locbench_scr/yaml_configs.py [REPO_ROOT]
 
-Generated from the config models, so file and code cannot drift (tests/scr/test_scr.py checks
+Generated from the config models, so file and code cannot drift (tests/core/test_configs.py checks
 they agree). The comments live in HEADERS.
 """
 
@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-
-import yaml
 
 HEADERS: dict[str, str] = {
     "scr": """\
@@ -26,7 +24,7 @@ HEADERS: dict[str, str] = {
 # - Loss: coordinate distance on every occupied cell + d / sigma + log sigma for the reliability.
 # - Pose: RANSAC over 256 3-point hypotheses sampled by reliability, soft weighted inlier score,
 #   weighted Kabsch refit on the inliers (2 rounds).
-# - Training: AdamW, one-cycle lr 2e-3, batch 16, 40 epochs, capped at max_train_seconds; model
+# - Training: AdamW, one-cycle lr 2e-3, batch 16, 30 epochs, capped at max_train_seconds; model
 #   selection on the validation split (mean translation error outdoors, median indoors).
 """,
     "scr-uniform": ("# scr ablation: no reliability output (loss on coordinates only) and RANSAC "
@@ -34,13 +32,10 @@ HEADERS: dict[str, str] = {
 }
 
 
-def render(header: str, values: dict) -> str:
-    return header + yaml.safe_dump(values, sort_keys=False, default_flow_style=None)
-
-
 def main(root: str = ".") -> None:
     root_path = Path(root)
     sys.path.insert(0, str(root_path / "plugins"))
+    from locbench_pointloc.yaml_configs import render  # noqa: PLC0415
     from locbench_scr.config import METHODS  # noqa: PLC0415
 
     for name, (model, _) in METHODS.items():
