@@ -27,7 +27,7 @@ FAST_FIT = {"max_steps": 20, "max_train_seconds": 20.0, "epochs": 1, "max_epochs
 # Per-method extras for the fast study (retrieval: fewer points per scan keeps embedding 2000 map
 # scans within minutes on 2 cores; the database grows the same way).
 FAST_FIT_METHOD = {"vlad": {"num_points": 1024}, "pointloc": {"max_train_scans": 64}}
-DEFAULT_METHODS = ("mean-pose", "scancontext", "vlad", "pointloc")
+DEFAULT_METHODS = ("mean-pose", "scancontext", "vlad", "pointloc", "scr")
 
 
 def fast_configs(registry, methods: list[str]) -> dict[str, dict]:

@@ -9,7 +9,7 @@ head_width: 96
 reliability: false
 epochs: 30
 batch_size: 16
-learning_rate: 0.002
+learning_rate: 0.001
 weight_decay: 0.0001
 max_train_seconds: 480.0
 points_per_scan: 20000

@@ -5,11 +5,13 @@
 # indoor 0.08 m cells (+-5.1 m), slices over -0.8..2.4 m, yaw +-180 deg, shift +-0.3 m, 0.15 m.
 # - Projection: 128 x 128 BEV cells, 8 occupancy planes + mean height + 2 coordinate planes.
 # - Network: residual 2D CNN (strides 2/4/8/16, dilated context, decoder to 1/4): one world xyz
-#   and one reliability (log sigma) per 4 x 4-cell output cell (32 x 32 correspondences at most).
-# - Loss: coordinate distance on every occupied cell + d / sigma + log sigma for the reliability.
+#   and one reliability logit per 4 x 4-cell output cell (32 x 32 correspondences at most).
+# - Loss: coordinate distance on every occupied cell + binary cross-entropy of the reliability
+#   against the cell's soft inlier score exp(-(d / inlier threshold)^2).
 # - Pose: RANSAC over 256 3-point hypotheses sampled by reliability, soft weighted inlier score,
 #   weighted Kabsch refit on the inliers (2 rounds).
-# - Training: AdamW, one-cycle lr 2e-3, batch 16, 30 epochs, capped at max_train_seconds; model
+# - Training: AdamW, one-cycle lr 1e-3 (2e-3: validation error
+#   jumped more between epochs on the quick town), batch 16, 30 epochs, capped at max_train_seconds; model
 #   selection on the validation split (mean translation error outdoors, median indoors).
 grid_cells: 128
 cell_m: auto
@@ -20,7 +22,7 @@ head_width: 96
 reliability: true
 epochs: 30
 batch_size: 16
-learning_rate: 0.002
+learning_rate: 0.001
 weight_decay: 0.0001
 max_train_seconds: 480.0
 points_per_scan: 20000

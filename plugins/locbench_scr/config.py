@@ -37,7 +37,7 @@ class ScrConfig(StrictModel):
     # -- training
     epochs: int = Field(30, ge=1)
     batch_size: int = Field(16, ge=1)
-    learning_rate: float = Field(2e-3, gt=0)
+    learning_rate: float = Field(1e-3, gt=0)
     weight_decay: float = Field(1e-4, ge=0)
     max_train_seconds: float | None = Field(480.0, gt=0)
     points_per_scan: int = Field(20000, ge=16, description="random pool kept per training scan")

@@ -2,8 +2,8 @@
 
 Input: features [B, C, H, W] (bev.project) and cell_offsets [B, 3, H/4, W/4]. Output
 [B, 4, H/4, W/4]: world xyz of each output cell's mean point in normalised units
-((xyz - centre) / scale, see SceneNormalizer) and log sigma, the predicted error in the same
-units (reliability = 1 / sigma). Encoder strides 2/4/8/16, a dilated context block at 1/16,
+((xyz - centre) / scale, see SceneNormalizer) and a reliability logit (sigmoid: the predicted
+chance that the cell is within the inlier threshold of its true position). Encoder strides 2/4/8/16, a dilated context block at 1/16,
 a decoder back to 1/4 with skip connections.
 """
 

@@ -5,8 +5,9 @@ T_world_sensor. Each epoch every scan is turned by a random yaw about the sensor
 shifted in x/y (the augmented scan's pose is T_world_sensor @ A^-1, so its points keep their
 world coordinates), projected (bev.project), and each occupied output cell's target is the world
 position of its mean point. Loss per occupied cell: d = |xyz_pred - xyz_true| (normalised units),
-plus, with `reliability`, d.detach() / sigma + log sigma (a Laplace-style error prediction; the
-coordinates themselves are trained on every cell alike).
+plus, with `reliability`, a binary cross-entropy teaching the reliability output the soft inlier
+score exp(-(d / inlier_threshold)^2) of the cell (see cell_loss; the coordinates themselves are
+trained on every cell alike).
 
 Model selection: after every epoch the pose of up to `max_validation_scans` validation scans is
 solved (weighted RANSAC) and the epoch with the lowest mean (outdoor) / median (indoor)
@@ -26,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch.nn import functional as F
 
 from locbench_scr.bev import BevGrid, project
 from locbench_scr.config import ScrConfig
@@ -37,7 +39,6 @@ from pointloc.errors import CheckpointError
 
 MODEL_FILE = "model.pt"
 LAST_FILE = "last.pt"
-LOG_SIGMA_RANGE = (-6.0, 3.0)
 
 
 class ScrTrainingError(RuntimeError):
@@ -113,13 +114,16 @@ def training_batch(scans: list[np.ndarray], poses: np.ndarray, indices: np.ndarr
 
 
 def cell_loss(output: torch.Tensor, targets: torch.Tensor, mask: torch.Tensor,
-              reliability: bool) -> torch.Tensor:
-    """Mean over occupied cells of the coordinate distance (+ the reliability term)."""
+              reliability_scale: float | None) -> torch.Tensor:
+    """Mean over occupied cells of the coordinate distance d (normalised units), plus, when
+    reliability_scale is set, the binary cross-entropy between the reliability logit and the
+    soft inlier target exp(-(d / reliability_scale)^2) (d detached: the reliability learns to
+    predict the error, it does not down-weight the coordinate loss, and its gradient is bounded)."""
     distance = torch.linalg.vector_norm(output[:, :3] - targets, dim=1)[mask]
     loss = distance.mean()
-    if reliability:
-        log_sigma = output[:, 3].clamp(*LOG_SIGMA_RANGE)[mask]
-        loss = loss + (distance.detach() * torch.exp(-log_sigma) + log_sigma).mean()
+    if reliability_scale is not None:
+        soft_inlier = torch.exp(-(distance.detach() / reliability_scale) ** 2)
+        loss = loss + F.binary_cross_entropy_with_logits(output[:, 3][mask], soft_inlier)
     return loss
 
 
@@ -160,7 +164,7 @@ class ScrPredictor:
         out = out.double().cpu().numpy()
         world = self.normalizer.centre + self.normalizer.scale * out[:3].T
         if self.config.reliability:
-            weights = np.exp(-np.clip(out[3], *LOG_SIGMA_RANGE))
+            weights = 1.0 / (1.0 + np.exp(-out[3]))  # sigmoid of the reliability logit
         else:
             weights = np.ones(len(world))
         return proj.cell_points, world, weights
@@ -215,6 +219,8 @@ def train(config: ScrConfig, scans: list[np.ndarray], poses: np.ndarray,
     scheduler = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=config.learning_rate,
                                                     total_steps=config.epochs * steps_per_epoch,
                                                     pct_start=0.15)
+    reliability_scale = (float(config.inlier_threshold_m) / normalizer.scale if config.reliability
+                         else None)
     statistic = "val_t_median" if config.environment == "indoor" else "val_t_mean"
     start_epoch, best_epoch, best_score, spent, history = 0, -1, math.inf, 0.0, []
     last_path, model_path = work_dir / LAST_FILE, work_dir / MODEL_FILE
@@ -243,7 +249,7 @@ def train(config: ScrConfig, scans: list[np.ndarray], poses: np.ndarray,
         for first in range(0, len(order), config.batch_size):
             features, offsets, targets, mask = (t.to(device) for t in training_batch(
                 scans, poses, order[first:first + config.batch_size], grid, normalizer, config, rng))
-            loss = cell_loss(net(features, offsets), targets, mask, config.reliability)
+            loss = cell_loss(net(features, offsets), targets, mask, reliability_scale)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
