@@ -44,15 +44,17 @@ class RansacResult:
         return float(self.inliers.mean()) if self.inliers.size else 0.0
 
 
-def _residuals(transforms: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """|R s + t - d| for each transform [H, 4, 4] and correspondence: [H, K]."""
+def _squared_residuals(transforms: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """|R s + t - d|^2 for each transform [H, 4, 4] and correspondence: [H, K] (float32 when the
+    inputs are: the hypotheses' scores need no more)."""
     moved = transforms[:, :3, :3] @ source.T + transforms[:, :3, 3:]        # [H, 3, K]
-    return np.sqrt(((moved - target.T[None]) ** 2).sum(axis=1))  # matmul: 10x einsum's speed
+    moved -= target.T[None]
+    return (moved * moved).sum(axis=1)  # matmul: 10x einsum's speed here
 
 
-def _soft_score(residuals: np.ndarray, weights: np.ndarray, threshold: float) -> np.ndarray:
-    """MSAC-like score: sum of w * max(0, 1 - (r / threshold)^2) along the last axis."""
-    return (weights * np.clip(1.0 - (residuals / threshold) ** 2, 0.0, None)).sum(axis=-1)
+def _soft_score(squared: np.ndarray, weights: np.ndarray, threshold: float) -> np.ndarray:
+    """MSAC-like score: sum of w * max(0, 1 - r^2 / threshold^2) along the last axis."""
+    return (weights * np.clip(1.0 - squared / threshold ** 2, 0.0, None)).sum(axis=-1)
 
 
 def ransac_pose(source: np.ndarray, target: np.ndarray, weights: np.ndarray | None, *,
@@ -75,19 +77,24 @@ def ransac_pose(source: np.ndarray, target: np.ndarray, weights: np.ndarray | No
     tri_s, tri_t = source[triples], target[triples]
     area = np.linalg.norm(np.cross(tri_s[:, 1] - tri_s[:, 0], tri_s[:, 2] - tri_s[:, 0]), axis=1)
     transforms = weighted_kabsch(tri_s, tri_t, np.ones((hypotheses, 3)))
-    scores = _soft_score(_residuals(transforms, source, target), w, threshold)
+    centre = target.mean(axis=0)  # float32 scoring, centred: world coordinates may be large (UTM)
+    shifted = transforms.copy()
+    shifted[:, :3, 3] -= centre
+    scores = _soft_score(_squared_residuals(shifted.astype(np.float32), source.astype(np.float32),
+                                            (target - centre).astype(np.float32)),
+                         w.astype(np.float32), threshold).astype(np.float64)
     scores[area < 2 * MIN_TRIANGLE_AREA_M2] = -np.inf
     best = int(np.argmax(scores))
     matrix, score = transforms[best], float(scores[best])
     for _ in range(refinement_steps):
-        residual = _residuals(matrix[None], source, target)[0]
-        support = w * np.clip(1.0 - (residual / threshold) ** 2, 0.0, None)
+        squared = _squared_residuals(matrix[None], source, target)[0]
+        support = w * np.clip(1.0 - squared / threshold ** 2, 0.0, None)
         if np.count_nonzero(support) < 3:
             break
         refit = weighted_kabsch(source[None], target[None], support[None])[0]
-        refit_score = float(_soft_score(_residuals(refit[None], source, target), w, threshold)[0])
+        refit_score = float(_soft_score(_squared_residuals(refit[None], source, target), w, threshold)[0])
         if refit_score < score:
             break
         matrix, score = refit, refit_score
-    inliers = _residuals(matrix[None], source, target)[0] < threshold
+    inliers = _squared_residuals(matrix[None], source, target)[0] < threshold ** 2
     return RansacResult(matrix, inliers, score)

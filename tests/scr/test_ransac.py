@@ -81,3 +81,16 @@ def test_ransac_is_deterministic_and_refuses_too_few_correspondences():
     np.testing.assert_array_equal(a.matrix, b.matrix)
     with pytest.raises(ValueError, match="3 correspondences"):
         ransac_pose(source[:5], target[:5], np.r_[1.0, 1.0, 0, 0, 0], threshold=0.5)
+
+
+def test_ransac_keeps_its_precision_at_utm_sized_coordinates():
+    """Hypotheses are scored in float32 about the targets' centre: a map frame 5,000 km from its
+    origin (UTM northing) must not cost precision."""
+    rng = np.random.default_rng(6)
+    truth = _transform(rng)
+    truth[:3, 3] = [4.5e5, 5.4e6, 120.0]
+    source = rng.uniform(-30, 30, (300, 3))
+    target = source @ truth[:3, :3].T + truth[:3, 3] + rng.normal(0, 0.02, (300, 3))
+    result = ransac_pose(source, target, None, threshold=0.1, seed=0)
+    assert np.linalg.norm(result.matrix[:3, 3] - truth[:3, 3]) < 0.01
+    assert result.inlier_ratio > 0.95
