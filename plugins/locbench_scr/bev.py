@@ -62,14 +62,14 @@ class Projection:
 
 def project(xyz: np.ndarray, grid: BevGrid) -> Projection:
     """Project sensor-frame points xyz [N, 3] (m) onto the grid; points outside it are dropped."""
-    xyz = np.asarray(xyz, dtype=np.float64)
+    xyz = np.asarray(xyz, dtype=np.float32)
     h = grid.cells
-    scaled = (xyz[:, :2] + grid.half_m) / grid.cell_m
+    # integer cells in one pass; negatives and the far side both fail the unsigned bound check
+    col = np.floor((xyz[:, 0] + grid.half_m) / grid.cell_m).astype(np.int64)
+    row = np.floor((xyz[:, 1] + grid.half_m) / grid.cell_m).astype(np.int64)
     z_unit = (xyz[:, 2] - grid.z_min) / (grid.z_max - grid.z_min)
-    keep = (scaled[:, 0] >= 0) & (scaled[:, 0] < h) & (scaled[:, 1] >= 0) & (scaled[:, 1] < h) \
-        & (z_unit >= 0) & (z_unit < 1)
-    scaled, z_unit, kept = scaled[keep], z_unit[keep], xyz[keep]
-    col, row = scaled[:, 0].astype(np.int64), scaled[:, 1].astype(np.int64)
+    keep = (col.astype(np.uint64) < h) & (row.astype(np.uint64) < h) & (z_unit >= 0) & (z_unit < 1)
+    col, row, z_unit, kept = col[keep], row[keep], z_unit[keep], xyz[keep].astype(np.float64)
     flat = row * h + col
     level = np.minimum((z_unit * grid.slices).astype(np.int64), grid.slices - 1)
     features = np.zeros((grid.channels, h, h), dtype=np.float32)
