@@ -28,6 +28,10 @@ HEADERS: dict[str, str] = {
 # - Training: AdamW, one-cycle lr 1e-3 (2e-3: validation error
 #   jumped more between epochs on the quick town), batch 16, 30 epochs, capped at max_train_seconds; model
 #   selection on the validation split (mean translation error outdoors, median indoors).
+# - Budget, measured on a shared 2-core machine (1 thread, load 1-7): quick town (152 map scans)
+#   30 epochs in 6-14 min, 0.89 m / 1.35 deg; default town (1,172 scans) 70-300 s per epoch, so
+#   max_train_seconds stops the 30-epoch schedule before its learning rate has decayed there
+#   (`epochs: 8` took 11.6 min and reached 6.65 m / 8.66 deg). The 8-minute target is not met.
 """,
     "scr-uniform": ("# scr ablation: no reliability output (loss on coordinates only) and RANSAC "
                     "weighing every\n# correspondence alike; otherwise the `scr` defaults.\n"),
