@@ -214,7 +214,7 @@ def ground_truth_leaks(roots: dict[str, Any], query: list[Sequence]) -> list[str
             continue
         seen.add(id(obj))
         if isinstance(obj, str):
-            if obj in sources or any(obj.endswith(s) or s.endswith(obj) and len(obj) > 8 for s in sources):
+            if obj in sources or any(obj.endswith(s) or (len(obj) > 8 and s.endswith(obj)) for s in sources):
                 leaks.append(f"{path} is the query scan path {obj!r}")
             continue
         if id(obj) in query_ids or isinstance(obj, Dataset):

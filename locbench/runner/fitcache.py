@@ -143,12 +143,15 @@ def code_version(node: ClosureNode) -> str:
 # ------------------------------------------------------------------------------------------
 class ContentHashStore:
     """BLAKE2b digests of files, memoised by (path, size, mtime_ns) in one JSON file per folder
-    under `<cache root>/content-hashes/`, so a warm run stats each scan file instead of reading it."""
+    under `<cache root>/content-hashes/`, so a warm run stats each scan file instead of reading it.
+    Sequences' content hashes are also kept for the store's lifetime (one run), so scans without a
+    file of their own (bags, in-memory data) are read once per run, not once per fit."""
 
     def __init__(self, root: Path | None):
         self.root = Path(root) / "content-hashes" if root is not None else None
         self._tables: dict[Path, dict[str, list]] = {}
         self._dirty: set[Path] = set()
+        self._sequences: dict[int, tuple[Sequence, str]] = {}  # id -> (the sequence, kept alive; hash)
 
     def _table_path(self, folder: Path) -> Path:
         assert self.root is not None
@@ -195,6 +198,9 @@ class ContentHashStore:
 def sequence_content_hash(sequence: Sequence, store: ContentHashStore) -> str:
     """Hash of the scans a sequence's frames load: each scan file's digest, or the loaded points'
     (and per-point times') bytes when a frame has no file of its own (in-memory sequences, bags)."""
+    known = store._sequences.get(id(sequence))
+    if known is not None and known[0] is sequence:
+        return known[1]
     h = hashlib.blake2b(digest_size=16)
     for i in range(len(sequence)):
         j = int(sequence.indices[i])
@@ -207,6 +213,7 @@ def sequence_content_hash(sequence: Sequence, store: ContentHashStore) -> str:
                     array = np.ascontiguousarray(array)
                     h.update(str(array.dtype).encode() + str(array.shape).encode())
                     h.update(array.tobytes())
+    store._sequences[id(sequence)] = (sequence, h.hexdigest())
     return h.hexdigest()
 
 

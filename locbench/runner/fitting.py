@@ -26,7 +26,7 @@ from locbench.protocols import FIT_METADATA_KEYS, FitContext, Localizer
 from locbench.registry import LocalizerSpec, Registry
 from locbench.results import write_json
 from locbench.runner.deadline import Deadline
-from locbench.runner.fitcache import ContentHashStore, FitCache, data_fingerprint, fit_key
+from locbench.runner.fitcache import ContentHashStore, FitCache, data_fingerprint, dataset_descriptor, fit_key
 from locbench.types import Dataset
 
 log = logging.getLogger("locbench.runner")
@@ -107,19 +107,19 @@ def _load(spec: LocalizerSpec, config: StrictModel, registry: Registry, state_di
 def fit_method(spec: LocalizerSpec, config: StrictModel, dataset: Dataset, *, registry: Registry,
                seed: int = 0, threads: int = 1, device: str = "auto", cache_dir: Path | None = None,
                use_cache: bool = True, progress: bool = True, fit_timeout_s: float | None = None,
-               selector: str | None = None, dataset_options: dict | None = None) -> FitOutcome:
+               selector: str | None = None, dataset_options: dict | None = None,
+               content_hashes: ContentHashStore | None = None) -> FitOutcome:
     """Fit a localizer on the dataset's map split, or load it from the fit cache.
 
     The localizer evaluated is always a fresh instance loaded from the saved state, so a first run
     and a cached rerun measure the same thing. With use_cache=False (or no cache_dir) the fit lives
-    in a temporary folder that `FitOutcome.cleanup()` removes."""
-    from locbench.runner.fitcache import dataset_descriptor
-
+    in a temporary folder that `FitOutcome.cleanup()` removes. `content_hashes`: the run's store,
+    so the data is hashed once per run rather than once per fit."""
     closure = registry.closure(spec, config)
     selector = selector or dataset.name
     kind = selector.partition(":")[0]
     dataset_spec = registry.datasets.get(kind)
-    store = ContentHashStore(cache_dir if use_cache else None)
+    store = content_hashes or ContentHashStore(cache_dir if use_cache else None)
     key = fit_key(closure, data_fingerprint(dataset, store),
                   dataset_descriptor(selector, dict(dataset_options or {}), dataset_spec), seed)
     options = dict(registry=registry, seed=seed, threads=threads, device=device, progress=progress,

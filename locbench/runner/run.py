@@ -24,6 +24,7 @@ from locbench.results import RunFolder, atomic_write_text, read_json, safe_name,
 from locbench.runner.config import (RESUMABLE_CHANGES, MethodEntry, RunConfig, cache_root, config_differences,
                                     resolve_method)
 from locbench.runner.environment import apply_threads, build_manifest, peak_rss_bytes, reset_peak_rss, versions_now
+from locbench.runner.fitcache import ContentHashStore, data_fingerprint
 from locbench.runner.fitting import FitOutcome, fit_method
 from locbench.runner.frames import run_sequence, truncate, warm_up
 from locbench.runner.summary import ResultsBuilder, failed_share
@@ -151,7 +152,8 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
     _link_latest(run_dir)
 
     builder = ResultsBuilder(folder, config, dataset, queries, entries)
-    builder.dataset_fingerprint = _dataset_fingerprint(dataset, config, folder)
+    content_hashes = ContentHashStore(cache_root(config) if config.use_fit_cache else None)
+    builder.dataset_fingerprint = _dataset_fingerprint(dataset, content_hashes, folder)
     for entry in entries:
         for unit in config.seed_units:
             label = entry.name if unit is None else f"{entry.name} (seed {unit})"
@@ -174,7 +176,7 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
                                                      "error": f"isolated process: {died}"}, unit)
             else:
                 run_method(config, entry, dataset, queries, folder, registry=registry, resume=resume,
-                           progress=progress, say=say, builder=builder, seed=unit)
+                           progress=progress, say=say, builder=builder, seed=unit, content_hashes=content_hashes)
             builder.write()
 
     results = builder.write()
@@ -182,12 +184,9 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
     return RunOutcome(run_dir, results)
 
 
-def _dataset_fingerprint(dataset: Dataset, config: RunConfig, folder: RunFolder) -> str:
+def _dataset_fingerprint(dataset: Dataset, store: ContentHashStore, folder: RunFolder) -> str:
     """Content fingerprint of every split (names, frames, poses, scan bytes), so a comparison of two
     runs can tell whether they measured the same data; recorded in the manifest too."""
-    from locbench.runner.fitcache import ContentHashStore, data_fingerprint
-
-    store = ContentHashStore(cache_root(config) if config.use_fit_cache else None)
     fingerprint = data_fingerprint(dataset, store, roles=("map", "validation", "query"))
     manifest_path = folder.root / "manifest.json"
     manifest = read_json(manifest_path)
@@ -202,7 +201,7 @@ def _new_record(entry: MethodEntry, spec, method_config, config: RunConfig, *, i
     return {"localizer": spec.name if spec is not None else entry.localizer_name,
             "plugin": spec.plugin if spec is not None else None,
             "config": json.loads(method_config.model_dump_json()) if method_config is not None else entry.config,
-            "trains": None, "sequential": bool(spec.sequential) if spec is not None and spec.sequential else False,
+            "trains": None, "sequential": bool(spec is not None and spec.sequential),
             "storage_bytes": None, "fit_seconds": None, "fit_cached": None, "peak_rss_bytes": None,
             "peak_rss_scope": "method" if isolated else "process", "isolated": isolated, "error": None}
 
@@ -210,12 +209,14 @@ def _new_record(entry: MethodEntry, spec, method_config, config: RunConfig, *, i
 def run_method(config: RunConfig, entry: MethodEntry, dataset: Dataset, queries: list[Sequence], folder: RunFolder, *,
                registry: Registry, resume: bool, progress: bool, say: Callable[[str], None],
                beat: Callable[[str], None] | None = None, builder: ResultsBuilder | None = None,
-               isolated: bool = False, seed: int | None = None) -> None:
+               isolated: bool = False, seed: int | None = None,
+               content_hashes: ContentHashStore | None = None) -> None:
     """Fit (or load) one method and localize the query sequences it has not finished; record
     everything. Never raises for a failure of the method: it is written to methods/<method>.json.
 
     seed: the seed unit of a run of several seeds (None: the run's only seed, plain layout).
-    isolated: this process runs only this method (its peak memory is the method's own)."""
+    isolated: this process runs only this method (its peak memory is the method's own).
+    content_hashes: the run's content-hash store (the data is hashed once per run)."""
     beat = beat or (lambda phase="frame": None)
     spec, method_config = resolve_method(entry, registry)
     fit_seed = config.fit_seed(seed)
@@ -232,7 +233,7 @@ def run_method(config: RunConfig, entry: MethodEntry, dataset: Dataset, queries:
                                  threads=apply_threads(config.threads), device=config.device,
                                  cache_dir=cache_root(config), use_cache=config.use_fit_cache, progress=progress,
                                  fit_timeout_s=config.fit_timeout_s, selector=config.dataset,
-                                 dataset_options=config.dataset_options)
+                                 dataset_options=config.dataset_options, content_hashes=content_hashes)
         except SystemExit as exc:
             raise MethodAbortedError(f"fit() called sys.exit({exc.code!r})") from None
         localizer = outcome.localizer

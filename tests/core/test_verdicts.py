@@ -535,3 +535,28 @@ def test_frames_record_process_cpu_time(tmp_path):
     records = RunFolder(outcome.run_dir).read_sequence("scancontext", "query")
     cpu = np.array([r.cpu_ms for r in records])
     assert np.isfinite(cpu).all() and (cpu >= 0).all() and cpu.sum() > 0
+
+
+def test_a_run_reads_file_less_scans_once_for_all_its_fits(tmp_path, monkeypatch):
+    """In-memory (and bag) scans have no file to memoise by: the run hashes each sequence once,
+    not once per method and again for the run's fingerprint."""
+    dataset = tiny_dataset(0)
+    calls = {"n": 0}
+    for seq in dataset.sequences.values():
+        def counting(j, original=seq.load_points):
+            calls["n"] += 1
+            return original(j)
+
+        monkeypatch.setattr(seq, "load_points", counting)
+    registry = load_plugins(autoload=False).registry
+    registry.current_plugin = "test"
+    registry.add_dataset("counted", lambda options: dataset)
+    run_benchmark(RunConfig(dataset="counted", methods=["mean-pose", "scancontext"], isolate=False,
+                            cache_dir=str(tmp_path / "c"), reports=False, warmup_frames=0),
+                  registry=registry, out_dir=tmp_path / "run", progress=False)
+    frames = sum(len(s) for s in dataset.sequences.values())
+    map_frames = sum(len(s) for s in dataset.split("map"))
+    query = sum(len(s) for s in dataset.split("query"))
+    # hashing reads every frame once; scancontext's fit reads the map; both methods localize the
+    # query frames once each (mean-pose fits on poses alone)
+    assert calls["n"] == frames + map_frames + 2 * query
