@@ -179,9 +179,9 @@ def run_benchmark(config: RunConfig, *, registry: Registry, out_dir: Path | None
                            progress=progress, say=say, builder=builder, seed=unit, content_hashes=content_hashes)
             builder.write()
 
-    results = builder.write()
+    builder.write()
     _finish_calibration(run_dir / "manifest.json")
-    return RunOutcome(run_dir, results)
+    return RunOutcome(run_dir, folder.read_results())  # what the file holds, the source of truth
 
 
 def _dataset_fingerprint(dataset: Dataset, store: ContentHashStore, folder: RunFolder) -> str:

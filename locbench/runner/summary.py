@@ -178,7 +178,6 @@ class ResultsBuilder:
             "methods": methods,
         }
 
-    def write(self) -> dict:
-        """Write results.json; returns what it holds (with its schema_version)."""
+    def write(self) -> None:
+        """Write results.json (after each sequence and at the end of the run)."""
         self.folder.write_results(self.build())
-        return self.folder.read_results()
