@@ -56,7 +56,7 @@ def _find_spec(name: str):
 
 
 def _package_files(name: str) -> dict[Path, str]:
-    """Every .py file of a top-level package (or the file of a top-level module), by module name."""
+    """Every .py file of a package (or the file of a module), by module name."""
     spec = _find_spec(name)
     if spec is None:
         return {}
@@ -104,13 +104,17 @@ def _imported_modules(path: Path, module: str) -> set[str]:
     return {n for n in names if n}
 
 
-@functools.lru_cache(maxsize=256)
-def source_hash(*modules: str) -> str:
-    """Hash of the given modules' whole top-level packages and of every locbench module they
-    import, transitively (only the modules imported, not the whole of locbench).
+def _root(module: str) -> str:
+    """The package a module's code is keyed by: its top-level package, or for locbench's own
+    modules (the built-in datasets and simulated worlds) its subpackage (`locbench.sim`)."""
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "locbench" and len(parts) > 1 else parts[0]
 
-    Files are hashed by content and module name, so the same code hashes the same in any checkout."""
-    roots = {m.split(".")[0] for m in modules}
+
+def source_files(*modules: str) -> dict[Path, str]:
+    """Source files (path -> module name) behind the given modules: their whole packages (see
+    `_root`) and every locbench module they import, transitively, one file each."""
+    roots = {_root(m) for m in modules}
     files: dict[Path, str] = {}
     for root in sorted(roots):
         files.update(_package_files(root))
@@ -118,13 +122,21 @@ def source_hash(*modules: str) -> str:
     while todo:
         path, module = todo.pop()
         for imported in _imported_modules(path, module):
-            top = imported.split(".")[0]
-            if top in roots or top != "locbench":
-                continue  # the roots are hashed whole; third-party code is versioned by its package
+            if imported.split(".")[0] != "locbench" or any(
+                    imported == r or imported.startswith(r + ".") for r in roots):
+                continue  # third-party code is versioned by its package; the roots are hashed whole
             found = _module_file(imported)
             if found is not None and found[0] not in files:
                 files[found[0]] = found[1]
                 todo.append(found)
+    return files
+
+
+@functools.lru_cache(maxsize=256)
+def source_hash(*modules: str) -> str:
+    """Hash of `source_files(*modules)`, by content and module name (the same code hashes the same
+    in any checkout)."""
+    files = source_files(*modules)
     h = hashlib.blake2b(digest_size=16)
     for path in sorted(files, key=lambda p: files[p]):
         h.update(files[path].encode() + b"\0")

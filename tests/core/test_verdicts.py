@@ -560,3 +560,13 @@ def test_a_run_reads_file_less_scans_once_for_all_its_fits(tmp_path, monkeypatch
     # hashing reads every frame once; scancontext's fit reads the map; both methods localize the
     # query frames once each (mean-pose fits on poses alone)
     assert calls["n"] == frames + map_frames + 2 * query
+
+
+def test_a_built_in_dataset_s_code_key_is_its_subpackage_not_all_of_locbench():
+    """The simulated worlds' fits must not be refitted for an edit of the runner or the reports."""
+    from locbench.runner.fitcache import source_files
+
+    modules = set(source_files("locbench.sim.plugin").values())
+    assert {"locbench.sim.town", "locbench.sim.lidar", "locbench.types"} <= modules
+    assert not any(m.startswith(("locbench.runner", "locbench.reports", "locbench.testing")) for m in modules)
+    assert "locbench_retrieval.scancontext" in set(source_files("locbench_retrieval.plugin").values())
